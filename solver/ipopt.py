@@ -17,16 +17,30 @@ import numpy as np
 from .problem import CollocationProblem
 
 
-@dataclass
 class Progress:
-    """What the iteration callback reports (to a progress bar, a job queue)."""
+    """What the iteration callback reports (to a progress bar, a job queue).
 
-    iteration: int
-    objective: float
-    constraint_violation: float
-    dual_infeasibility: float
-    elapsed_s: float
-    start: int = 0
+    `dual_infeasibility` may be given as a function of no arguments: it costs one gradient of the
+    Lagrangian (about 5 % of an iteration at N = 100), so it is computed only when a sink reads it
+    (a throttled job reporter reads it once per interval, not once per iteration).
+    """
+
+    __slots__ = ("iteration", "objective", "constraint_violation", "_dual", "elapsed_s", "start")
+
+    def __init__(self, iteration: int, objective: float, constraint_violation: float,
+                 dual_infeasibility: float | Callable[[], float], elapsed_s: float, start: int = 0):
+        self.iteration, self.objective, self.constraint_violation = iteration, objective, constraint_violation
+        self._dual, self.elapsed_s, self.start = dual_infeasibility, elapsed_s, start
+
+    @property
+    def dual_infeasibility(self) -> float:
+        if callable(self._dual):
+            self._dual = float(self._dual())
+        return self._dual
+
+    def __repr__(self) -> str:
+        return (f"Progress(iteration={self.iteration}, objective={self.objective}, "
+                f"constraint_violation={self.constraint_violation}, elapsed_s={self.elapsed_s}, start={self.start})")
 
 
 @dataclass
@@ -95,6 +109,8 @@ def ipopt_options(problem: CollocationProblem, callback=None) -> dict:
         "print_level": 0,
         "sb": "yes",
     }
+    if c.linear_solver == "mumps":
+        opts["mumps_pivtol"] = c.mumps_pivtol
     opts.update(c.ipopt_options)
     out = {"ipopt": opts, "print_time": False, "expand": True}
     if callback is not None:
@@ -166,7 +182,10 @@ def solve_nlp(problem: CollocationProblem, z0_unscaled: np.ndarray, *, start: in
 
     def report(z, f, g, lam_g, lam_x) -> bool:
         viol = float(np.max(np.abs(g * problem.g_scale))) if g.size else 0.0
-        dual = float(np.max(np.abs(np.asarray(built.grad_lagrangian(z, pv, lam_g)).ravel() + lam_x)))
+
+        def dual(z=z, lam_g=lam_g, lam_x=lam_x) -> float:  # max |∇f + J_gᵀλ + λ_x|, when read
+            return float(np.max(np.abs(np.asarray(built.grad_lagrangian(z, pv, lam_g)).ravel() + lam_x)))
+
         p = Progress(iteration=len(history), objective=f, constraint_violation=viol, dual_infeasibility=dual,
                      elapsed_s=time.perf_counter() - t0[0], start=start)
         history.append(p)

@@ -27,6 +27,10 @@ def test_small_solve_converges_within_the_iteration_budget(p01):
     assert c.iterations <= MAX_ITERATIONS_N20, f"{c.iterations} iterations (bound {MAX_ITERATIONS_N20})"
     assert len(progress) >= c.iterations  # the callback saw every iteration
     assert progress[-1].constraint_violation < 1e-3
+    # the dual infeasibility is computed when read (after the solve here) at that iteration's point:
+    # the last one is IPOPT's own final figure
+    assert progress[-1].dual_infeasibility == pytest.approx(c.dual_infeasibility, rel=1e-6)
+    assert progress[0].dual_infeasibility > 100 * progress[-1].dual_infeasibility
     assert c.constraint_violation <= SolveConfig().constr_viol_tol
     assert 1.0 < sol.speed_m_s < 1.5
     assert sol.validation["angle_knee_r"]["rho"] > 0.95

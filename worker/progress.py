@@ -33,17 +33,29 @@ class JobReporter:
         self._last_check = 0.0
         self._cancel = False
         self.latest: dict | None = None
+        self._pending = None
 
     def progress(self, p) -> None:
-        data = {k: _number(getattr(p, k, None)) for k in FIELDS}
-        if data["start"] is None:
-            data["start"] = self.start
-        self.latest = data
+        # keep the solver's object and read it only when writing: some fields are computed on reading
+        self._pending = p
         now = time.monotonic()
         if now - self._last_write >= self.interval_s:
             self.flush()
 
+    @property
+    def has_progress(self) -> bool:
+        return self._pending is not None or self.latest is not None
+
+    def _take_pending(self) -> None:
+        p, self._pending = self._pending, None
+        if p is not None:
+            data = {k: _number(getattr(p, k, None)) for k in FIELDS}
+            if data["start"] is None:
+                data["start"] = self.start
+            self.latest = data
+
     def flush(self) -> None:
+        self._take_pending()
         self._last_write = self._last_check = time.monotonic()
         with session_scope() as s:
             values = {"heartbeat_at": utcnow()}

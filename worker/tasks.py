@@ -152,7 +152,7 @@ def _solve_and_store(job_id: uuid.UUID, claimed: dict) -> None:
         log.exception("job %s: solve failed", job_id)
         finish_job(job_id, "failed", f"{type(exc).__name__}: {exc}"[:2000])
         return
-    if reporter.latest is not None:
+    if reporter.has_progress:
         reporter.flush()
     if reporter.timed_out:
         finish_job(job_id, "failed", "time limit exceeded")
