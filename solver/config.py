@@ -59,9 +59,15 @@ class SolveConfig(BaseModel):
     max_iter: int = Field(3000, ge=0, description="0: evaluate the terms at the initial guess, do not solve")
     max_wall_time_s: float = Field(1800.0, gt=0)
     linear_solver: str = "mumps"
+    mumps_pivtol: float = Field(1e-6, ge=0, le=1, description="MUMPS pivot tolerance (IPOPT's default). "
+                                "0 avoids the ~3,500 delayed pivots of each KKT factorisation (40 % less time "
+                                "each) but made the running round trip need 914 instead of 294 iterations")
     mu_strategy: Literal["adaptive", "monotone"] = "adaptive"
-    scaling: Literal["nominal", "none"] = Field("nominal", description="nominal-value scaling of variables "
-                                                "and constraints")
+    scaling: Literal["nominal", "curvature", "none"] = Field(
+        "nominal", description="variable scales: 'nominal' uses typical magnitudes; 'curvature' balances "
+        "the Lagrangian's curvature across variables (problem.curvature_scales; faster on P01, but the "
+        "running round trip did not converge in 3,000 iterations); constraint rows are scaled by typical "
+        "magnitudes in both")
     ipopt_options: dict[str, float | int | str] = Field(default_factory=dict, description="extra IPOPT options")
     eliminate_velocities: bool = Field(False, description="substitute q̇_k = (q_k − q_{k−1})/h instead of "
                                        "keeping q̇ as variables with their 9 identity rows (the same NLP, "

@@ -59,6 +59,39 @@ def nominal_controls() -> np.ndarray:
     return np.full(NU, 0.2)
 
 
+def curvature_scales() -> np.ndarray:
+    """Scales of a node's 82 variables that balance the curvature of the Lagrangian (``scaling="curvature"``).
+
+    IPOPT regularises an indefinite KKT matrix (the contact and muscle rows make it so on almost every
+    iteration) by δ·I in the scaled variables. With the typical magnitudes of `nominal_states` the
+    Lagrangian's curvature is ~0.01 in the excitations and ~1000 in the pelvis velocities, so that δ
+    damps the excitation steps most. These scales are the geometric mean of the typical magnitude and
+    1/√|∂²L/∂z²| (90th percentile over the nodes of solved P01 walking), rounded, left/right symmetric.
+    An option, not the default: P01 needed fewer iterations, the running round trip did not converge
+    (benchmarks/README.md).
+    """
+    sc = np.empty(NV)
+    sc[0:3] = [1.0, 1.0, 0.4]                                       # pelvis x, y (m), tilt (rad)
+    sc[3:9] = [0.4, 0.45, 0.55] * 2                                 # hip, knee, ankle (rad)
+    sc[NQ:NQ + 3] = [0.17, 0.08, 0.18]                              # pelvis velocities
+    sc[NQ + 3:2 * NQ] = [0.45, 0.8, 1.0] * 2                        # joint velocities (rad/s)
+    sc[18:34] = 0.4                                                  # L_CE / L_CEopt
+    sc[34:50] = 0.5                                                  # activations
+    for k in range(4):
+        sc[50 + 4 * k: 54 + 4 * k] = [0.2, 0.025, 0.75, 0.2]       # x_c, y_c (m), F_x, F_y (BW)
+    sc[NX:] = 0.5                                                    # excitations
+    return sc
+
+
+def variable_scales(scaling: str) -> np.ndarray:
+    """Scale of each of a node's 82 NLP variables (z = value / scale)."""
+    if scaling == "curvature":
+        return curvature_scales()
+    if scaling == "nominal":
+        return np.concatenate([nominal_states(), nominal_controls()])
+    return np.ones(NV)
+
+
 def effective_sd(target: TrackingTarget, floors: dict[str, float], fallback: str = "over_time") -> np.ndarray:
     """(n_samples, n_signals) SD for the tracking term (Eq. 10's σ), never zero (problem.md §2).
 
@@ -170,8 +203,7 @@ def transcribe(model: Gait2dc, config: SolveConfig, duration_s: float, speed_m_s
     N = config.nodes
     kept = node_variables(config)
     eliminate = len(kept) < NV
-    node_scale = np.concatenate([nominal_states(), nominal_controls()]) if config.scaling == "nominal" \
-        else np.ones(NV)
+    node_scale = variable_scales(config.scaling)
     z_scale = np.concatenate([np.tile(node_scale[kept], N + 1), [1.0, 1.0]])
     z = ca.MX.sym("z", z_scale.size)
     zu = z * ca.DM(z_scale)
@@ -198,7 +230,7 @@ def transcribe(model: Gait2dc, config: SolveConfig, duration_s: float, speed_m_s
     periodic = ca.vertcat(shift[periodic_rows.tolist()], U[:, N] - U[:, 0])  # spec §10
     g = ca.vertcat(ca.reshape(dyn[rows.tolist(), :], -1, 1), periodic)
     g_scale = np.ones(g.shape[0])
-    if config.scaling == "nominal":
+    if config.scaling != "none":
         row = np.ones(NX)
         row[0:NQ] = nominal_states()[NQ:2 * NQ]      # q̇ − dq/dt, in velocity units
         g_scale = np.concatenate([np.tile(row[rows], N), nominal_states()[periodic_rows], nominal_controls()])

@@ -176,3 +176,24 @@ def test_eliminating_velocities_is_the_same_nlp(p01, solved):
     np.testing.assert_allclose(dyn_red, dyn_full[:, 9:], rtol=1e-12, atol=1e-9)
     X, U, T, V = reduced.unpack(z_red)
     np.testing.assert_allclose(X, traj.states, atol=1e-12)
+
+
+def test_every_scaling_is_the_same_nlp(p01, solved):
+    """Variable scaling changes what IPOPT sees, never the problem: equal objective, terms and
+    constraints (physical units) at the same point, and the configured pivot tolerance reaches IPOPT."""
+    from solver.ipopt import ipopt_options
+
+    model, problem, traj = solved
+    z = problem.pack(traj.states, traj.controls, traj.duration_s, traj.speed_m_s)
+    reference = evaluate(problem, z)
+    for scaling in ("curvature", "none"):
+        other = build_problem(model, p01, problem.config.model_copy(update={"scaling": scaling}))
+        assert not np.allclose(other.z_scale, problem.z_scale)
+        objective, terms, violation = evaluate(other, z)
+        assert objective == pytest.approx(reference[0], rel=1e-12)
+        assert violation == pytest.approx(reference[2], rel=1e-9)
+        for name, term in terms.items():
+            assert term["value"] == pytest.approx(reference[1][name]["value"], rel=1e-12), name
+    assert ipopt_options(problem)["ipopt"]["mumps_pivtol"] == problem.config.mumps_pivtol
+    pivot0 = build_problem(model, p01, problem.config.model_copy(update={"mumps_pivtol": 0.0}))
+    assert ipopt_options(pivot0)["ipopt"]["mumps_pivtol"] == 0.0
