@@ -9,7 +9,7 @@ from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import HTMLResponse, JSONResponse, Response
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 
-from api import errors
+from api import errors, ratelimit
 from api.deps import AdminUser, CurrentUser
 from api.limits import BodySizeLimit
 from api.metrics import MetricsMiddleware, make_registry
@@ -69,4 +69,5 @@ def create_app() -> FastAPI:
     app.add_middleware(MetricsMiddleware, requests=requests, latency=latency)
     for name in ("uvicorn.access", "uvicorn.error", "api", "worker"):
         logging.getLogger(name).addFilter(_NoSecrets())
+    ratelimit.init()
     return app

@@ -5,6 +5,7 @@ for as long as Redis cannot be reached (a limit per process is better than none,
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from functools import lru_cache
 
@@ -17,8 +18,19 @@ from api.settings import get_settings
 log = logging.getLogger(__name__)
 
 
-@lru_cache
+_init_lock = threading.Lock()
+
+
 def _limiters():
+    with _init_lock:
+        return _make_limiters()
+
+
+@lru_cache
+def _make_limiters():
+    # Made once per process, under a lock: the first requests arrive together in several threadpool
+    # threads, and `limits` imports its Redis client lazily; a second thread then saw the half-imported
+    # module (version 0.0.0) and the request failed with a 500 (ConfigurationError).
     settings = get_settings()
     item = parse(settings.rate_limit)
     local = MovingWindowRateLimiter(MemoryStorage())
@@ -48,5 +60,10 @@ def _hit(limiter, item, key: str) -> tuple[bool, int]:
     return False, max(1, int(reset - time.time()) + 1)
 
 
+def init() -> None:
+    """Make the limiters now (at application start) rather than in the first requests' threads."""
+    _limiters()
+
+
 def reset() -> None:
-    _limiters.cache_clear()
+    _make_limiters.cache_clear()
