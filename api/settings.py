@@ -39,7 +39,8 @@ class Settings(BaseSettings):
     progress_interval_s: float = Field(0.5, gt=0, description="at most one progress write per interval")
     worker_heartbeat_s: float = Field(10.0, gt=0)
     worker_concurrency: int = Field(1, ge=1)
-    worker_nice: int = Field(10, ge=0, le=19, description="niceness of solve processes (0: as the worker)")
+    worker_nice: int = Field(19, ge=0, le=19, description="niceness of solve processes (0: as the worker); "
+                             "on Linux also of the worker's session autogroup when the worker leads its session")
     max_attempts: int = Field(3, ge=1, description="deliveries of one job before it is failed for good")
 
     session_secret: str | None = Field(

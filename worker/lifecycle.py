@@ -115,14 +115,42 @@ def _on_shutdown(sender=None, **_):
         log.warning("could not remove the heartbeat: %s", type(exc).__name__)
 
 
+AUTOGROUP = "/proc/self/autogroup"
+
+
+def lower_priority(nice: int) -> None:
+    """Run this (solve) process at niceness ``nice`` at least, so that the API's short requests on the
+    same machine preempt it.
+
+    On Linux with autogroups (``/proc/sys/kernel/sched_autogroup_enabled``, the default of most
+    distributions) the scheduler first shares the CPU equally between sessions and applies a process's
+    nice only against processes of its own session. A worker runs in a session of its own (a service
+    manager, a container, `imugait serve` and the benchmark start it so), so its solves would still
+    take a whole session's share from the API however nice they are. When the worker leads its
+    session, the session's autogroup is lowered too; never a session it does not lead (a shell's).
+    """
+    if not nice:
+        return
+    try:
+        if os.getpriority(os.PRIO_PROCESS, 0) < nice:
+            os.setpriority(os.PRIO_PROCESS, 0, nice)
+    except OSError as exc:
+        log.info("could not lower the solve process's priority: %s", exc)
+    if os.getsid(0) not in (os.getpid(), os.getppid()):
+        return
+    try:
+        with open(AUTOGROUP) as f:  # "/autogroup-123 nice 0"
+            current = int(f.read().split()[-1])
+        if current < nice:
+            with open(AUTOGROUP, "w") as f:
+                f.write(str(nice))
+    except (OSError, ValueError, IndexError):  # no autogroups (not Linux, or a kernel without them)
+        pass
+
+
 @signals.worker_process_init.connect
 def _on_child_start(**_):
     # A forked pool process must not share the parent's database connections.
     get_engine().dispose(close=False)
     # Solves are batch work: on a machine shared with the API, requests come first.
-    nice = get_settings().worker_nice
-    if nice:
-        try:
-            os.nice(nice)
-        except OSError as exc:
-            log.info("could not lower the solve process's priority: %s", exc)
+    lower_priority(get_settings().worker_nice)

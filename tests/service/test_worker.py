@@ -138,3 +138,36 @@ def test_running_job_of_a_dead_worker_is_taken_over(stack, clinician, p01_bytes)
             s.execute(update(SolveJob).where(SolveJob.id == uuid.UUID(alive["id"])).values(status="cancelled"))
             s.execute(text("DELETE FROM worker_heartbeats WHERE hostname IN ('ghost@gone', 'busy@elsewhere')"))
             s.commit()
+
+
+_PRIORITY = """
+import os, sys
+from worker.lifecycle import lower_priority
+def autogroup():
+    try:
+        return int(open("/proc/self/autogroup").read().split()[-1])
+    except OSError:
+        return None
+before = autogroup()
+lower_priority(int(sys.argv[1]))
+print(os.getpriority(os.PRIO_PROCESS, 0), before, autogroup())
+"""
+
+
+@pytest.mark.parametrize("own_session", [True, False])
+def test_solve_processes_run_at_low_priority(own_session):
+    """A solve process runs at the worker's niceness; on Linux with autogroups the session's autogroup
+    is lowered too when the worker leads its session (else its nice would not count against the
+    API's session), and never a session it does not lead (the shell's, here pytest's)."""
+    import os
+    import subprocess
+    import sys
+
+    if not own_session and os.getsid(0) == os.getpid():
+        pytest.skip("pytest leads its session: its child would count as a worker's solve process")
+    out = subprocess.run([sys.executable, "-c", _PRIORITY, "17"], capture_output=True, text=True, check=True,
+                         start_new_session=own_session).stdout.split()
+    nice, before, after = int(out[0]), out[1], out[2]
+    assert nice == 17
+    if before != "None":  # a kernel with autogroups
+        assert int(after) == (17 if own_session else int(before))
