@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterator
+from collections.abc import AsyncIterator, Callable
 from datetime import timedelta
-from typing import Annotated
+from typing import Annotated, TypeVar
 
 from fastapi import Depends, HTTPException, Request, status
+from fastapi.concurrency import run_in_threadpool
 from sqlalchemy import select
 from sqlalchemy.exc import DBAPIError
 from sqlalchemy.orm import Session
@@ -21,18 +22,48 @@ log = logging.getLogger(__name__)
 LAST_USED_RESOLUTION = timedelta(seconds=60)
 
 
-def get_db() -> Iterator[Session]:
+T = TypeVar("T")
+
+
+def _close(session: Session) -> None:
+    try:
+        session.close()
+    except DBAPIError as exc:  # the database went away after the response: its error is not the client's
+        log.warning("closing a database session failed: %s", type(exc).__name__)
+
+
+async def get_db() -> AsyncIterator[Session]:
+    """The request's session. Async so that FastAPI runs it on the event loop: making a session does
+    no I/O, and closing one does only while it holds a connection (a rollback and the return to the
+    pool), so only then is the close sent to the threadpool. A sync generator costs a thread hop
+    at each end of every request."""
     session = get_sessionmaker()()
     try:
         yield session
     finally:
-        try:
-            session.close()
-        except DBAPIError as exc:  # the database went away after the response: its error is not the client's
-            log.warning("closing a database session failed: %s", type(exc).__name__)
+        if session.in_transaction():
+            await run_in_threadpool(_close, session)
+        else:
+            _close(session)
 
 
 SessionDep = Annotated[Session, Depends(get_db)]
+
+
+async def in_thread(session: Session, work: Callable[..., T], *args) -> T:
+    """Run a route's database work in one threadpool call and give the session's connection back in
+    the same call. ``work`` returns the response model, made from the ORM objects before they are
+    detached; the route is ``async`` and returns it, so FastAPI checks and serialises it on the
+    event loop. A sync route costs three thread hops instead (the route, FastAPI's validation of its
+    return value, then get_db's close), each a wake-up that waits for a CPU under load."""
+
+    def run() -> T:
+        try:
+            return work(*args)
+        finally:
+            _close(session)
+
+    return await run_in_threadpool(run)
 
 
 def _unauthorised(message: str) -> HTTPException:

@@ -11,16 +11,16 @@ from typing import Annotated
 from fastapi import APIRouter, Header, HTTPException, Query, Request, status
 from fastapi.concurrency import run_in_threadpool
 from pydantic import ValidationError
-from sqlalchemy import func, select
+from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 from sse_starlette.sse import EventSourceResponse
 
 from api.db import get_sessionmaker
-from api.deps import CurrentUser, SessionDep
+from api.deps import CurrentUser, SessionDep, in_thread
 from api.errors import InputError, field_error
 from api.models import TERMINAL, SolveJob, User, utcnow
-from api.routes.trials import get_trial_or_404
+from api.routes.trials import get_trial_or_404, page
 from api.schemas import JobList, JobOut, JobStatus, SolveRequest
 from api.settings import get_settings
 from worker import live
@@ -107,7 +107,7 @@ def _same_request(job: SolveJob, trial_id: uuid.UUID, options: dict) -> JobOut:
 
 
 @router.get("/jobs", response_model=JobList)
-def list_jobs(
+async def list_jobs(
     user: CurrentUser,
     session: SessionDep,
     status_: Annotated[JobStatus | None, Query(alias="status")] = None,
@@ -115,7 +115,7 @@ def list_jobs(
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
     offset: Annotated[int, Query(ge=0)] = 0,
 ) -> JobList:
-    return job_list(session, user, status_, trial_id, limit, offset)
+    return await in_thread(session, job_list, session, user, status_, trial_id, limit, offset)
 
 
 def job_list(session, user, status_, trial_id, limit, offset) -> JobList:
@@ -124,14 +124,13 @@ def job_list(session, user, status_, trial_id, limit, offset) -> JobList:
         q = q.where(SolveJob.status == status_)
     if trial_id:
         q = q.where(SolveJob.trial_id == trial_id)
-    total = session.scalar(select(func.count()).select_from(q.subquery()))
-    rows = session.scalars(q.order_by(SolveJob.created_at.desc(), SolveJob.id).limit(limit).offset(offset)).all()
-    return JobList(items=[JobOut.of(j) for j in rows], total=total or 0, limit=limit, offset=offset)
+    rows, total = page(session, q, (SolveJob.created_at.desc(), SolveJob.id), limit, offset)
+    return JobList(items=[JobOut.of(j) for j in rows], total=total, limit=limit, offset=offset)
 
 
 @router.get("/jobs/{job_id}", response_model=JobOut)
-def get_job(job_id: uuid.UUID, user: CurrentUser, session: SessionDep) -> JobOut:
-    return JobOut.of(get_job_or_404(session, user, job_id))
+async def get_job(job_id: uuid.UUID, user: CurrentUser, session: SessionDep) -> JobOut:
+    return await in_thread(session, lambda: JobOut.of(get_job_or_404(session, user, job_id)))
 
 
 @router.post("/jobs/{job_id}/cancel", response_model=JobOut, responses={409: {"description": "already finished"}})

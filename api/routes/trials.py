@@ -13,7 +13,7 @@ from fastapi.concurrency import run_in_threadpool
 from sqlalchemy import delete, func, select
 from sqlalchemy.orm import Session, defer
 
-from api.deps import CurrentUser, SessionDep
+from api.deps import CurrentUser, SessionDep, in_thread
 from api.errors import InputError, field_error
 from api.models import TERMINAL, SolveJob, Subject, Trial, User
 from api.schemas import TrialBrief, TrialList, TrialOut
@@ -121,7 +121,7 @@ async def create_trial(request: Request, user: CurrentUser, session: SessionDep)
 
 
 @router.get("", response_model=TrialList)
-def list_trials(
+async def list_trials(
     user: CurrentUser,
     session: SessionDep,
     subject: Annotated[str | None, Query(max_length=64, description="subject code")] = None,
@@ -129,15 +129,28 @@ def list_trials(
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
     offset: Annotated[int, Query(ge=0)] = 0,
 ) -> TrialList:
+    return await in_thread(session, trial_list, session, user, subject, movement, limit, offset)
+
+
+def trial_list(session: Session, user: User, subject: str | None, movement: str | None, limit: int,
+               offset: int) -> TrialList:
     q = select(Trial).where(Trial.org_id == user.org_id).options(defer(Trial.summary))
     if subject:
         q = q.join(Subject).where(Subject.code == subject)
     if movement:
         q = q.where(Trial.movement == movement)
-    total = session.scalar(select(func.count()).select_from(q.subquery()))
-    rows = session.scalars(q.order_by(Trial.created_at.desc(), Trial.id).limit(limit).offset(offset)).all()
-    return TrialList(items=[TrialBrief.model_validate(t) for t in rows], total=total or 0, limit=limit,
-                     offset=offset)
+    rows, total = page(session, q, (Trial.created_at.desc(), Trial.id), limit, offset)
+    return TrialList(items=[TrialBrief.model_validate(t) for t in rows], total=total, limit=limit, offset=offset)
+
+
+def page(session: Session, q, order_by, limit: int, offset: int) -> tuple[list, int]:
+    """One page of ``q`` (a select of one entity) and the number of all its rows, in one query
+    (COUNT(*) OVER ()); a second, a COUNT, only when the page is empty (an offset past the end)."""
+    rows = session.execute(q.add_columns(func.count().over().label("total"))
+                           .order_by(*order_by).limit(limit).offset(offset)).all()
+    if rows:
+        return [row[0] for row in rows], rows[0][-1]
+    return [], session.scalar(select(func.count()).select_from(q.subquery())) or 0
 
 
 def get_trial_or_404(session: Session, user: User, trial_id: uuid.UUID) -> Trial:
@@ -148,8 +161,8 @@ def get_trial_or_404(session: Session, user: User, trial_id: uuid.UUID) -> Trial
 
 
 @router.get("/{trial_id}", response_model=TrialOut)
-def get_trial(trial_id: uuid.UUID, user: CurrentUser, session: SessionDep) -> TrialOut:
-    return TrialOut.model_validate(get_trial_or_404(session, user, trial_id))
+async def get_trial(trial_id: uuid.UUID, user: CurrentUser, session: SessionDep) -> TrialOut:
+    return await in_thread(session, lambda: TrialOut.model_validate(get_trial_or_404(session, user, trial_id)))
 
 
 @router.delete("/{trial_id}", status_code=204, responses={409: {"description": "a solve of it is running"}})
