@@ -1,16 +1,24 @@
-"""Solve-time benchmark: P01 walking, N = 100, default preset, from the shipped walking guess.
+"""Solve-time benchmark: N = 100, default preset, on one core, for three trials.
 
-    python benchmarks/solve.py [--repeats 5] [--nodes 100] [--preset dorschky2019]
+    python benchmarks/solve.py [--repeats 5] [--nodes 100] [--cases p01,running,feet]
+                               [--set key=value ...]   # a SolveConfig field, e.g. --set mumps_pivtol=1e-6
 
-Builds the problem once (reported separately: CasADi expansion and IPOPT set-up, cached for the
-later solves), then solves `repeats` times in this process on one core and prints the median,
-min and max wall time, the iterations and objective of each solve, and the process's peak
-memory. Medians, because the machine is shared and noisy.
+Trials:
+- p01: P01 walking (the bundled Dorschky 2019 trial) from the shipped walking guess;
+- running: the synthetic running round trip: the shipped running cycle's virtual IMU signals with
+  noise (seed 2), solved from the shipped walking guess;
+- feet: the foot-sensors-only walking round trip: the shipped walking cycle's two foot IMUs with
+  noise (seed 1), solved from a seeded 10 % perturbation of that cycle.
+
+For each: the problem build (CasADi expansion and IPOPT set-up, cached for the later solves and
+reported separately), then `repeats` solves in this process: median, min and max wall time,
+iterations, objective, and the process's peak memory. Medians, because the machine is shared.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
 import statistics
@@ -20,42 +28,89 @@ from importlib.resources import files
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core per solve, as a worker runs it
 
 
+def cases(nodes: int):
+    """(name, target, initial guess or None) for each benchmark trial."""
+    import numpy as np
+
+    from solver.guess import shipped_guess
+    from solver.model import Gait2dc
+    from solver.roundtrip import simulated_target, study_sensors
+    from solver.solve import adapt_guess, perturbed
+    from solver.trials import read_trial
+
+    def p01():
+        target, _ = read_trial(str(files("solver.trials").joinpath("data/P01_normwalking.mat")))
+        return target, None
+
+    def running():
+        truth, height = shipped_guess("running")
+        truth = truth.resampled(nodes)
+        target = simulated_target(Gait2dc(height, 70.0), truth, study_sensors(), "running", seed=2)
+        walking, h = shipped_guess("walking")
+        return target, adapt_guess(walking, h, target, nodes)
+
+    def feet():
+        truth, height = shipped_guess("walking")
+        truth = truth.resampled(nodes)
+        target = simulated_target(Gait2dc(height, 70.0), truth, study_sensors(("foot_r", "foot_l")), "walking",
+                                  seed=1)
+        return target, perturbed(truth, np.random.default_rng(7), 0.1)
+
+    return {"p01": p01, "running": running, "feet": feet}
+
+
+def parse_set(items: list[str]) -> dict:
+    out = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
 def main() -> None:
     from solver import SolveConfig, solve
     from solver.ipopt import build_solver
     from solver.model import Gait2dc
     from solver.problem import build_problem
-    from solver.trials import read_trial
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--nodes", type=int, default=100)
-    ap.add_argument("--preset", default="dorschky2019")
-    ap.add_argument("--trial", default=str(files("solver.trials").joinpath("data/P01_normwalking.mat")))
+    ap.add_argument("--cases", default="p01,running,feet")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a SolveConfig field")
     args = ap.parse_args()
-    target, _ = read_trial(args.trial)
-    config = SolveConfig(nodes=args.nodes, preset=args.preset)
-    t0 = time.perf_counter()
-    model = Gait2dc(target.subject.height_m, target.subject.mass_kg)
-    build_solver(build_problem(model, target, config))
-    build_s = time.perf_counter() - t0
-    print(f"trial {target.subject.code} {target.movement}, N = {args.nodes}, preset {args.preset}")
-    print(f"problem build (model, NLP, CasADi expansion, IPOPT set-up; cached afterwards): {build_s:.1f} s")
-    rows = []
-    for k in range(args.repeats):
+    config = SolveConfig(nodes=args.nodes, **parse_set(args.set))
+    print(f"N = {args.nodes}, configuration: {json.dumps(parse_set(args.set)) or 'default'}")
+    makers = cases(args.nodes)
+    summary = []
+    for name in args.cases.split(","):
+        target, guess = makers[name]()
         t0 = time.perf_counter()
-        sol = solve(target, config)
-        wall = time.perf_counter() - t0
-        c = sol.convergence
-        rows.append((wall, c.iterations, c.objective, c.success))
-        print(f"  solve {k + 1}: {wall:7.2f} s wall ({c.wall_time_s:.2f} s in IPOPT), {c.iterations:4d} iterations, "
-              f"objective {c.objective:.8g}, {'converged' if c.success else c.status}")
-    walls = [r[0] for r in rows]
-    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"wall time per solve: median {statistics.median(walls):.2f} s, min {min(walls):.2f} s, "
-          f"max {max(walls):.2f} s (target: median <= 10 s)")
-    print(f"iterations: median {statistics.median(r[1] for r in rows):.0f}; "
-          f"converged {sum(r[3] for r in rows)}/{len(rows)}; peak memory (process max RSS) {peak_mb:.0f} MB")
+        build_solver(build_problem(Gait2dc(target.subject.height_m, target.subject.mass_kg), target, config))
+        build_s = time.perf_counter() - t0
+        rows = []
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            sol = solve(target, config, initial_guess=guess)
+            wall = time.perf_counter() - t0
+            c = sol.convergence
+            rows.append((wall, c.iterations, c.objective, c.success))
+            print(f"  {name}: {wall:6.2f} s wall ({c.wall_time_s:.2f} s in IPOPT), {c.iterations:4d} iterations, "
+                  f"objective {c.objective:.8g}, {'converged' if c.success else c.status}", flush=True)
+        walls = [r[0] for r in rows]
+        peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        line = (f"{name}: build {build_s:.1f} s; solve median {statistics.median(walls):.2f} s "
+                f"(min {min(walls):.2f}, max {max(walls):.2f}); iterations {rows[0][1]}; "
+                f"objective {rows[0][2]:.8g}; converged {sum(r[3] for r in rows)}/{len(rows)}; "
+                f"peak memory so far {peak_mb:.0f} MB")
+        summary.append(line)
+        print(line, flush=True)
+    print("\nsummary (target: median <= 10 s per solve)")
+    for line in summary:
+        print("  " + line)
 
 
 if __name__ == "__main__":
