@@ -38,8 +38,14 @@ def get_engine() -> Engine:
 
 
 @lru_cache
-def get_sessionmaker() -> sessionmaker[Session]:
-    return sessionmaker(get_engine(), expire_on_commit=False)
+def get_sessionmaker(autocommit: bool = False) -> sessionmaker[Session]:
+    """Sessions on the one engine (and pool). ``autocommit`` sessions, for requests that only read,
+    send no BEGIN and no ROLLBACK: each statement sees what was committed before it began, as it
+    does inside a READ COMMITTED transaction, and two round trips of every request are saved."""
+    engine = get_engine()
+    if autocommit:
+        engine = engine.execution_options(isolation_level="AUTOCOMMIT")
+    return sessionmaker(engine, expire_on_commit=False)
 
 
 @contextmanager

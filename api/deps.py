@@ -32,12 +32,16 @@ def _close(session: Session) -> None:
         log.warning("closing a database session failed: %s", type(exc).__name__)
 
 
-async def get_db() -> AsyncIterator[Session]:
+READ_ONLY_METHODS = {"GET", "HEAD", "OPTIONS"}
+
+
+async def get_db(request: Request) -> AsyncIterator[Session]:
     """The request's session. Async so that FastAPI runs it on the event loop: making a session does
     no I/O, and closing one does only while it holds a connection (a rollback and the return to the
     pool), so only then is the close sent to the threadpool. A sync generator costs a thread hop
-    at each end of every request."""
-    session = get_sessionmaker()()
+    at each end of every request. GET, HEAD and OPTIONS only read (and note a token's last use), so
+    their sessions are autocommit ones (api.db.get_sessionmaker)."""
+    session = get_sessionmaker(autocommit=request.method in READ_ONLY_METHODS)()
     try:
         yield session
     finally:
