@@ -59,6 +59,9 @@ services:
   worker:
     <<: *imugait
     command: ["imugait", "worker"]
+    # containers do not see each other's nice values: a lower CPU weight (default 1024) lets the API's
+    # short requests go first when the solves fill the machine, as nice 19 does outside containers
+    cpu_shares: 256
     stop_grace_period: 60s
     depends_on:
       migrate: {condition: service_completed_successfully}
