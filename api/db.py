@@ -7,7 +7,7 @@ from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
 
-from sqlalchemy import Engine, create_engine, event
+from sqlalchemy import Engine, create_engine, event, func, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from api.settings import get_settings
@@ -78,3 +78,13 @@ def upgrade(url: str | None = None, revision: str = "head") -> None:
     from alembic import command
 
     command.upgrade(alembic_config(url or get_settings().db_url), revision)
+
+
+def page(session: Session, q, order_by, limit: int, offset: int) -> tuple[list, int]:
+    """One page of ``q`` (a select of one entity) and the number of all its rows, in one query
+    (COUNT(*) OVER ()); a second, a COUNT, only when the page is empty (an offset past the end)."""
+    rows = session.execute(q.add_columns(func.count().over().label("total"))
+                           .order_by(*order_by).limit(limit).offset(offset)).all()
+    if rows:
+        return [row[0] for row in rows], rows[0][-1]
+    return [], session.scalar(select(func.count()).select_from(q.subquery())) or 0

@@ -16,11 +16,11 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 from sse_starlette.sse import EventSourceResponse
 
-from api.db import get_sessionmaker
+from api.db import get_sessionmaker, page
 from api.deps import CurrentUser, SessionDep, in_thread
 from api.errors import InputError, field_error
 from api.models import TERMINAL, SolveJob, User, utcnow
-from api.routes.trials import get_trial_or_404, page
+from api.routes.trials import get_trial_or_404
 from api.schemas import JobList, JobOut, JobStatus, SolveRequest
 from api.settings import get_settings
 from worker import live

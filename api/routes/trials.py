@@ -13,6 +13,7 @@ from fastapi.concurrency import run_in_threadpool
 from sqlalchemy import delete, func, select
 from sqlalchemy.orm import Session, defer
 
+from api.db import page
 from api.deps import CurrentUser, SessionDep, in_thread
 from api.errors import InputError, field_error
 from api.models import TERMINAL, SolveJob, Subject, Trial, User
@@ -141,16 +142,6 @@ def trial_list(session: Session, user: User, subject: str | None, movement: str 
         q = q.where(Trial.movement == movement)
     rows, total = page(session, q, (Trial.created_at.desc(), Trial.id), limit, offset)
     return TrialList(items=[TrialBrief.model_validate(t) for t in rows], total=total, limit=limit, offset=offset)
-
-
-def page(session: Session, q, order_by, limit: int, offset: int) -> tuple[list, int]:
-    """One page of ``q`` (a select of one entity) and the number of all its rows, in one query
-    (COUNT(*) OVER ()); a second, a COUNT, only when the page is empty (an offset past the end)."""
-    rows = session.execute(q.add_columns(func.count().over().label("total"))
-                           .order_by(*order_by).limit(limit).offset(offset)).all()
-    if rows:
-        return [row[0] for row in rows], rows[0][-1]
-    return [], session.scalar(select(func.count()).select_from(q.subquery())) or 0
 
 
 def get_trial_or_404(session: Session, user: User, trial_id: uuid.UUID) -> Trial:
