@@ -139,7 +139,8 @@ def lower_priority(nice: int) -> None:
     if os.getsid(0) not in (os.getpid(), os.getppid()):
         return
     try:
-        with open(AUTOGROUP) as f:  # "/autogroup-123 nice 0"
+        # "/autogroup-123 nice 0"; empty in the root autogroup (a session no setsid() made)
+        with open(AUTOGROUP) as f:
             current = int(f.read().split()[-1])
         if current < nice:
             with open(AUTOGROUP, "w") as f:

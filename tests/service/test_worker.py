@@ -144,10 +144,13 @@ _PRIORITY = """
 import os, sys
 from worker.lifecycle import lower_priority
 def autogroup():
+    # Empty for a process in the kernel's root autogroup (a session no setsid() ever made, such as
+    # PID 1's in a container): no autogroup of its own, like a kernel without autogroups.
     try:
-        return int(open("/proc/self/autogroup").read().split()[-1])
+        text = open("/proc/self/autogroup").read().split()
     except OSError:
         return None
+    return int(text[-1]) if text else None
 before = autogroup()
 lower_priority(int(sys.argv[1]))
 print(os.getpriority(os.PRIO_PROCESS, 0), before, autogroup())
@@ -165,8 +168,10 @@ def test_solve_processes_run_at_low_priority(own_session):
 
     if not own_session and os.getsid(0) == os.getpid():
         pytest.skip("pytest leads its session: its child would count as a worker's solve process")
-    out = subprocess.run([sys.executable, "-c", _PRIORITY, "17"], capture_output=True, text=True, check=True,
-                         start_new_session=own_session).stdout.split()
+    run = subprocess.run([sys.executable, "-c", _PRIORITY, "17"], capture_output=True, text=True,
+                         start_new_session=own_session)
+    assert run.returncode == 0, run.stderr
+    out = run.stdout.split()
     nice, before, after = int(out[0]), out[1], out[2]
     assert nice == 17
     if before != "None":  # a kernel with autogroups
