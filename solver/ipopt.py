@@ -105,7 +105,7 @@ def ipopt_options(problem: CollocationProblem, callback=None) -> dict:
         "max_wall_time": c.max_wall_time_s,
         "linear_solver": c.linear_solver,
         "mu_strategy": c.mu_strategy,
-        "hessian_approximation": "exact" if c.hessian == "exact" else "limited-memory",
+        "hessian_approximation": "limited-memory" if c.hessian == "limited-memory" else "exact",
         "print_level": 0,
         "sb": "yes",
     }
@@ -115,6 +115,10 @@ def ipopt_options(problem: CollocationProblem, callback=None) -> dict:
     out = {"ipopt": opts, "print_time": False, "expand": True}
     if callback is not None:
         out["iteration_callback"] = callback
+    if c.hessian == "convexified":
+        from .hessian import convexified_hessian
+
+        out["hess_lag"] = convexified_hessian(problem)
     return out
 
 

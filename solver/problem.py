@@ -235,7 +235,8 @@ def transcribe(model: Gait2dc, config: SolveConfig, duration_s: float, speed_m_s
         row[0:NQ] = nominal_states()[NQ:2 * NQ]      # q̇ − dq/dt, in velocity units
         g_scale = np.concatenate([np.tile(row[rows], N), nominal_states()[periodic_rows], nominal_controls()])
         g = g / ca.DM(g_scale)
-    terms = terms_of(Nodes(X=X, U=U, T=T, V=V, Xdot=Xdot, N=N))
+    nodes = Nodes(X=X, U=U, T=T, V=V, Xdot=Xdot, N=N)
+    terms = terms_of(nodes)
     objective = sum(t.weight * t.expr for t in terms)
 
     xlo, xhi = state_bounds(model)
@@ -254,7 +255,8 @@ def transcribe(model: Gait2dc, config: SolveConfig, duration_s: float, speed_m_s
     else:
         lbz[-1], ubz[-1] = config.speed_min_m_s, config.speed_max_m_s
     return CollocationProblem(model=model, config=config, nodes=N, z=z, objective=objective, constraints=g,
-                              terms=terms, lbz=lbz, ubz=ubz, z_scale=z_scale, g_scale=g_scale, **problem_fields)
+                              terms=terms, lbz=lbz, ubz=ubz, z_scale=z_scale, g_scale=g_scale,
+                              extra={"nodes": nodes, "dynamics_rows": rows}, **problem_fields)
 
 
 def effort_and_regularisation(nodes: Nodes, config: SolveConfig) -> list[Term]:

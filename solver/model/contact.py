@@ -20,10 +20,14 @@ def foot_frame(kin, side: str, q, qd):
     return p, R, pd, Rd
 
 
+def slip_arguments(Fx, Fy, vx, c: Contact):
+    """d1, d2 of the friction law: μ F_y (10 v_x ∓ 1) − F_x (§7.1)."""
+    return c.c * Fy * (10 * vx - 1) - Fx, c.c * Fy * (10 * vx + 1) - Fx
+
+
 def friction_residual(Fx, Fy, vx, c: Contact, lam_x: float):
     """Row 50+4k: sqrt(d1² + λX) − sqrt(d2² + λX) − 2F_x, slip velocity scaled by 10 (§7.1)."""
-    d1 = c.c * Fy * (10 * vx - 1) - Fx
-    d2 = c.c * Fy * (10 * vx + 1) - Fx
+    d1, d2 = slip_arguments(Fx, Fy, vx, c)
     return ca.sqrt(d1**2 + lam_x) - ca.sqrt(d2**2 + lam_x) - 2 * Fx
 
 

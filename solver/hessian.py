@@ -1,0 +1,66 @@
+"""A Hessian of the Lagrangian that keeps the contact laws' curvature positive semidefinite.
+
+The smoothed contact laws (gait2dc.md §7.1–7.2) are nearly non-smooth: near the corner of the
+normal law (F_y ≈ 0, y_c ≈ 0) and at the friction law's slip transition their curvature is of the
+order of 1/√λ (λ_Y = 0.1, λ_X = 0.01) times a slip velocity that is a difference quotient over
+h = T/N, positive or negative with the sign of the row's multiplier: along the solve, the friction
+rows' share of the Lagrangian Hessian has eigenvalues down to −10⁶…−10⁷ in scaled variables.
+
+Here each of those rows contributes only a positive semidefinite part of its exact curvature:
+- normal law  c = F_y + 200 y_c − √(F_y² + 40000 y_c² + λ_Y): −√(·) is concave, so λ ∇²c is PSD
+  exactly when λ ≤ 0; its contribution is min(λ, 0) ∇²c;
+- friction    c = g(d₁) − g(d₂) − 2F_x, g(d) = √(d² + λ_X), d₁,₂ = μ F_y (10 v_x ∓ 1) − F_x, so
+  ∇²c = g''(d₁) ∇d₁∇d₁ᵀ − g''(d₂) ∇d₂∇d₂ᵀ + (g'(d₁) − g'(d₂)) ∇²d with g'' > 0: each rank-one
+  term is kept when λ times its coefficient is positive; the bilinear F_y·v_x term ∇²d is dropped.
+Every other row and the objective keep their exact Hessian. The KKT conditions, and so the
+optimum, are unchanged: only the Newton matrix differs, in rows where the exact one was indefinite.
+Measured (benchmarks/README.md): lower optima on all three benchmark trials, and the running round
+trip in 239 instead of 294 iterations.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .model.contact import slip_arguments
+from .model.layout import CONTACT0, NC
+
+
+def contact_law_rows(problem) -> tuple[np.ndarray, list[np.ndarray]]:
+    """NLP row indices of the normal-law rows (all contact points) and of each point's friction rows."""
+    rows, N = problem.extra["dynamics_rows"], problem.nodes
+
+    def at_nodes(model_row: int) -> np.ndarray:  # row `model_row` of f at nodes 1…N
+        return np.arange(N) * len(rows) + int(np.flatnonzero(rows == model_row)[0])
+
+    normal = np.concatenate([at_nodes(CONTACT0 + 4 * k + 1) for k in range(NC)])
+    return normal, [at_nodes(CONTACT0 + 4 * k) for k in range(NC)]
+
+
+def convexified_hessian(problem) -> ca.Function:
+    """(x, p, lam_f, lam_g) → upper triangle of the modified Lagrangian Hessian (IPOPT's hess_lag)."""
+    z, g = problem.z, problem.constraints
+    params = problem.model.parameters
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
+    normal, friction = contact_law_rows(problem)
+
+    exact = np.ones(g.shape[0])           # rows whose exact curvature is kept
+    exact[normal] = 0.0
+    exact[np.concatenate(friction)] = 0.0
+    is_normal = np.zeros(g.shape[0])
+    is_normal[normal] = 1.0
+    lam = lam_g * ca.DM(exact) + ca.fmin(lam_g, 0) * ca.DM(is_normal)
+    hess = ca.hessian(lam_f * problem.objective + ca.dot(lam, g), z)[0]
+
+    X, Xdot = problem.extra["nodes"].X[:, 1:], problem.extra["nodes"].Xdot
+    for k, c in enumerate(params.contacts):
+        Fx, Fy, vx = X[CONTACT0 + 4 * k + 2, :], X[CONTACT0 + 4 * k + 3, :], Xdot[CONTACT0 + 4 * k, :]
+        lam_k = lam_g[friction[k].tolist()] / ca.DM(problem.g_scale[friction[k]])   # multiplier of the unscaled row
+        for sign, d in zip((1, -1), slip_arguments(Fx, Fy, vx, c), strict=True):
+            d = d.T
+            weight = ca.fmax(sign * lam_k * params.lambda_x / (d**2 + params.lambda_x) ** 1.5, 0)  # λ·(±g''(d))
+            J = ca.jacobian(d, z)
+            hess = hess + ca.mtimes(J.T, ca.mtimes(ca.diag(weight), J))
+    return ca.Function("hess_lag_convexified", [z, problem.p, lam_f, lam_g], [ca.triu(hess)],
+                       ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"]).expand()

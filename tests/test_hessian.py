@@ -1,0 +1,104 @@
+"""The convexified Lagrangian Hessian (solver.hessian): the split of the contact laws' curvature
+against finite differences, exactness everywhere else, and positive semidefiniteness of what it keeps."""
+
+from importlib.resources import files
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from solver.config import SolveConfig
+from solver.guess import shipped_guess
+from solver.hessian import contact_law_rows, convexified_hessian
+from solver.model import Gait2dc
+from solver.model.contact import friction_residual, normal_residual, slip_arguments
+from solver.problem import build_problem
+from solver.trials import read_trial
+
+PARAMS = Gait2dc(1.75, 70.0).parameters
+
+
+def fd_hessian(fun, x, h=1e-3):
+    """Central second differences of a scalar function."""
+    n = x.size
+    H = np.zeros((n, n))
+    e = np.eye(n) * h
+    for i in range(n):
+        for j in range(n):
+            H[i, j] = (fun(x + e[i] + e[j]) - fun(x + e[i] - e[j]) - fun(x - e[i] + e[j])
+                       + fun(x - e[i] - e[j])) / (4 * h * h)
+    return H
+
+
+def test_friction_curvature_is_the_two_rank_one_terms_plus_the_bilinear_term():
+    c, lx = PARAMS.contacts[0], PARAMS.lambda_x
+    v = ca.SX.sym("v", 3)  # F_x, F_y, v_x
+    row = ca.Function("friction", [v], [friction_residual(v[0], v[1], v[2], c, lx)])
+    rng = np.random.default_rng(3)
+    for _ in range(6):
+        Fy = rng.uniform(0.05, 1.0)
+        x = np.array([rng.uniform(-c.c, c.c) * Fy, Fy, rng.uniform(-0.15, 0.15)])
+        H_fd = fd_hessian(lambda y: float(row(y)), x, h=2e-5)
+        d1, d2 = (float(d) for d in slip_arguments(x[0], x[1], x[2], c))
+        grads = [np.array([-1.0, c.c * (10 * x[2] + s), 10 * c.c * x[1]]) for s in (-1, 1)]  # ∇d₁, ∇d₂
+        g2 = [lx / (d**2 + lx) ** 1.5 for d in (d1, d2)]
+        g1 = [d / np.sqrt(d**2 + lx) for d in (d1, d2)]
+        bilinear = np.zeros((3, 3))
+        bilinear[1, 2] = bilinear[2, 1] = 10 * c.c
+        H = g2[0] * np.outer(grads[0], grads[0]) - g2[1] * np.outer(grads[1], grads[1]) + (g1[0] - g1[1]) * bilinear
+        np.testing.assert_allclose(H, H_fd, rtol=1e-3, atol=1e-3 * np.abs(H_fd).max())
+
+
+def test_normal_law_is_concave_so_only_a_negative_multiplier_keeps_it():
+    v = ca.SX.sym("v", 2)  # F_y, y_c
+    row = ca.Function("normal", [v], [normal_residual(v[0], v[1], PARAMS.lambda_y)])
+    rng = np.random.default_rng(4)
+    for _ in range(6):
+        x = np.array([rng.uniform(-0.2, 1.5), rng.uniform(-0.005, 0.02)])
+        H = fd_hessian(lambda y: float(row(y)), x, h=1e-5)
+        assert np.linalg.eigvalsh(H).max() <= 1e-6 * np.abs(H).max()
+        assert np.linalg.eigvalsh(H).min() < 0
+
+
+@pytest.fixture(scope="module")
+def small_problem():
+    target, _ = read_trial(files("solver.trials").joinpath("data/P01_normwalking.mat"))
+    problem = build_problem(Gait2dc(target.subject.height_m, target.subject.mass_kg), target, SolveConfig(nodes=10))
+    guess, _ = shipped_guess("walking")
+    guess = guess.resampled(10)
+    z = problem.pack(guess.states, guess.controls, target.duration_s, 1.2) / problem.z_scale
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", problem.constraints.shape[0])
+    exact = ca.Function("exact", [problem.z, problem.p, lam_f, lam_g], [ca.triu(ca.hessian(
+        lam_f * problem.objective + ca.dot(lam_g, problem.constraints), problem.z)[0])]).expand()
+    return problem, z, exact, convexified_hessian(problem)
+
+
+def full(H):
+    H = H.full()
+    return H + np.triu(H, 1).T
+
+
+def test_every_other_row_and_the_objective_keep_their_exact_curvature(small_problem):
+    problem, z, exact, convexified = small_problem
+    normal, friction = contact_law_rows(problem)
+    lam = np.random.default_rng(5).normal(size=problem.constraints.shape[0])
+    lam[np.concatenate(friction)] = 0.0
+    lam_other = lam.copy()
+    lam_other[normal] = 0.0
+    for multipliers in (lam_other, np.where(np.isin(np.arange(lam.size), normal), -np.abs(lam), lam)):
+        a = full(convexified(z, problem.p_value, 1.0, multipliers))
+        b = full(exact(z, problem.p_value, 1.0, multipliers))
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
+
+
+def test_the_contact_laws_contribute_only_positive_semidefinite_curvature(small_problem):
+    problem, z, exact, convexified = small_problem
+    normal, friction = contact_law_rows(problem)
+    rows = np.concatenate([normal, *friction])
+    lam = np.zeros(problem.constraints.shape[0])
+    lam[rows] = 50 * np.random.default_rng(6).normal(size=rows.size)
+    kept = np.linalg.eigvalsh(full(convexified(z, problem.p_value, 0.0, lam)))
+    whole = np.linalg.eigvalsh(full(exact(z, problem.p_value, 0.0, lam)))
+    assert whole.min() < -1e-3 * whole.max()        # the exact contact curvature is indefinite here
+    assert kept.min() >= -1e-10 * kept.max()
+    assert kept.max() > 0
