@@ -2,6 +2,7 @@
 
     python benchmarks/solve.py [--repeats 5] [--nodes 100] [--cases p01,running,feet]
                                [--set key=value ...]   # a SolveConfig field, e.g. --set mumps_pivtol=1e-6
+                               [--jitter 1e-4]         # repeat r starts from the guess perturbed (seed r)
 
 Trials:
 - p01: P01 walking (the bundled Dorschky 2019 trial) from the shipped walking guess;
@@ -40,7 +41,8 @@ def cases(nodes: int):
 
     def p01():
         target, _ = read_trial(str(files("solver.trials").joinpath("data/P01_normwalking.mat")))
-        return target, None
+        walking, h = shipped_guess("walking")
+        return target, adapt_guess(walking, h, target, nodes)   # what solve() starts from by default
 
     def running():
         truth, height = shipped_guess("running")
@@ -71,16 +73,23 @@ def parse_set(items: list[str]) -> dict:
 
 
 def main() -> None:
+    import numpy as np
+
     from solver import SolveConfig, solve
     from solver.ipopt import build_solver
     from solver.model import Gait2dc
     from solver.problem import build_problem
+    from solver.solve import perturbed
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--nodes", type=int, default=100)
     ap.add_argument("--cases", default="p01,running,feet")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a SolveConfig field")
+    ap.add_argument("--jitter", type=float, default=0.0, metavar="SIZE",
+                    help="start repeat r from the guess perturbed by SIZE (solver.solve.perturbed, seed r): "
+                         "the iteration count is chaotic in rounding-level changes, so settings are compared "
+                         "on the median over such starts, not on one path")
     args = ap.parse_args()
     config = SolveConfig(nodes=args.nodes, **parse_set(args.set))
     print(f"N = {args.nodes}, configuration: {json.dumps(parse_set(args.set)) or 'default'}")
@@ -92,9 +101,10 @@ def main() -> None:
         build_solver(build_problem(Gait2dc(target.subject.height_m, target.subject.mass_kg), target, config))
         build_s = time.perf_counter() - t0
         rows = []
-        for _ in range(args.repeats):
+        for r in range(args.repeats):
+            start = perturbed(guess, np.random.default_rng(r), args.jitter) if args.jitter else guess
             t0 = time.perf_counter()
-            sol = solve(target, config, initial_guess=guess)
+            sol = solve(target, config, initial_guess=start)
             wall = time.perf_counter() - t0
             c = sol.convergence
             rows.append((wall, c.iterations, c.objective, c.success))
@@ -102,10 +112,11 @@ def main() -> None:
                   f"objective {c.objective:.8g}, {'converged' if c.success else c.status}", flush=True)
         walls = [r[0] for r in rows]
         peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        its, objs = [r[1] for r in rows], [r[2] for r in rows]
         line = (f"{name}: build {build_s:.1f} s; solve median {statistics.median(walls):.2f} s "
-                f"(min {min(walls):.2f}, max {max(walls):.2f}); iterations {rows[0][1]}; "
-                f"objective {rows[0][2]:.8g}; converged {sum(r[3] for r in rows)}/{len(rows)}; "
-                f"peak memory so far {peak_mb:.0f} MB")
+                f"(min {min(walls):.2f}, max {max(walls):.2f}); iterations median {statistics.median(its):g} "
+                f"(min {min(its)}, max {max(its)}); objective min {min(objs):.8g}, max {max(objs):.8g}; "
+                f"converged {sum(r[3] for r in rows)}/{len(rows)}; peak memory so far {peak_mb:.0f} MB")
         summary.append(line)
         print(line, flush=True)
     print("\nsummary (target: median <= 10 s per solve)")
