@@ -8,9 +8,11 @@ import pytest
 from solver import SolveConfig, solve
 from solver.trials import read_trial
 
-# `python benchmarks/solve.py --nodes 20 --repeats 1` measured 223 iterations (benchmarks/README.md); the
-# bound leaves 30 % for harmless changes of the path, and catches a formulation that converges worse.
-MAX_ITERATIONS_N20 = 290
+# `python benchmarks/solve.py --nodes 20 --repeats 1` measured 155 iterations, and 137–215 (median 191) from
+# five starts perturbed by 1e-4 (`--jitter 1e-4 --repeats 5`; the count is chaotic in rounding-level changes);
+# benchmarks/README.md. The bound leaves room for harmless changes of the path above the largest of those,
+# and catches a formulation that converges worse (the exact Hessian: median 245, up to 278).
+MAX_ITERATIONS_N20 = 250
 
 
 @pytest.fixture(scope="module")
