@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: setup demo solve-demo test lint clean
+.PHONY: setup demo solve-demo test test-services lint clean
 
 setup: $(VENV)/.installed
 
@@ -24,7 +24,13 @@ solve-demo: setup
 lint: setup
 	$(PY) -m ruff check .
 
-test: setup lint
+# What the suite talks to: PostgreSQL and Redis on 127.0.0.1 (started when not running) and Debian's
+# Chromium for the browser tests (installed when missing).
+test-services:
+	bash .ci/services.sh
+	bash .ci/browser.sh
+
+test: setup lint test-services
 	$(PY) -m pytest
 
 clean:
