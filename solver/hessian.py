@@ -14,8 +14,8 @@ Here each of those rows contributes only a positive semidefinite part of its exa
   term is kept when λ times its coefficient is positive; the bilinear F_y·v_x term ∇²d is dropped.
 Every other row and the objective keep their exact Hessian. The KKT conditions, and so the
 optimum, are unchanged: only the Newton matrix differs, in rows where the exact one was indefinite.
-Measured (benchmarks/README.md): lower optima on all three benchmark trials, and the running round
-trip in 239 instead of 294 iterations.
+Measured (benchmarks/README.md, medians over five slightly perturbed starts): P01 in 240 instead of
+265 iterations and at the same optimum from every start, the running round trip in 227 instead of 297.
 """
 
 from __future__ import annotations

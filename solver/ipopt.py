@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from .hessian import convexified_hessian
 from .problem import CollocationProblem
 
 
@@ -116,8 +117,6 @@ def ipopt_options(problem: CollocationProblem, callback=None) -> dict:
     if callback is not None:
         out["iteration_callback"] = callback
     if c.hessian == "convexified":
-        from .hessian import convexified_hessian
-
         out["hess_lag"] = convexified_hessian(problem)
     return out
 
