@@ -29,7 +29,7 @@ from .model.layout import CONTACT0, NC
 
 def contact_law_rows(problem) -> tuple[np.ndarray, list[np.ndarray]]:
     """NLP row indices of the normal-law rows (all contact points) and of each point's friction rows."""
-    rows, N = problem.extra["dynamics_rows"], problem.nodes
+    rows, N = problem.dynamics_rows, problem.nodes
 
     def at_nodes(model_row: int) -> np.ndarray:  # row `model_row` of f at nodes 1…N
         return np.arange(N) * len(rows) + int(np.flatnonzero(rows == model_row)[0])
@@ -53,7 +53,7 @@ def convexified_hessian(problem) -> ca.Function:
     lam = lam_g * ca.DM(exact) + ca.fmin(lam_g, 0) * ca.DM(is_normal)
     hess = ca.hessian(lam_f * problem.objective + ca.dot(lam, g), z)[0]
 
-    X, Xdot = problem.extra["nodes"].X[:, 1:], problem.extra["nodes"].Xdot
+    X, Xdot = problem.symbols.X[:, 1:], problem.symbols.Xdot
     for k, c in enumerate(params.contacts):
         Fx, Fy, vx = X[CONTACT0 + 4 * k + 2, :], X[CONTACT0 + 4 * k + 3, :], Xdot[CONTACT0 + 4 * k, :]
         lam_k = lam_g[friction[k].tolist()] / ca.DM(problem.g_scale[friction[k]])   # multiplier of the unscaled row

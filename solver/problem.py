@@ -162,7 +162,8 @@ class CollocationProblem:
     target: TrackingTarget | None = None
     measured_mean: np.ndarray | None = None   # (N, n_signals) resampled
     measured_sd: np.ndarray | None = None     # (N, n_signals) effective SD used
-    extra: dict = field(default_factory=dict)
+    symbols: Nodes | None = None            # the node values in physical units (for solver.hessian)
+    dynamics_rows: np.ndarray | None = None  # which of the 66 model rows are NLP rows at each node
 
     @property
     def n_variables(self) -> int:
@@ -256,7 +257,7 @@ def transcribe(model: Gait2dc, config: SolveConfig, duration_s: float, speed_m_s
         lbz[-1], ubz[-1] = config.speed_min_m_s, config.speed_max_m_s
     return CollocationProblem(model=model, config=config, nodes=N, z=z, objective=objective, constraints=g,
                               terms=terms, lbz=lbz, ubz=ubz, z_scale=z_scale, g_scale=g_scale,
-                              extra={"nodes": nodes, "dynamics_rows": rows}, **problem_fields)
+                              symbols=nodes, dynamics_rows=rows, **problem_fields)
 
 
 def effort_and_regularisation(nodes: Nodes, config: SolveConfig) -> list[Term]:
