@@ -14,8 +14,11 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from .blas import use_fast_blas
 from .hessian import convexified_hessian
 from .problem import CollocationProblem
+
+use_fast_blas()   # before IPOPT's libraries are first loaded (solver.blas says why)
 
 
 class Progress:

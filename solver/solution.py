@@ -35,7 +35,10 @@ def versions() -> dict[str, str]:
         own = "unknown"
     libdir = Path(casadi.__file__).parent
     ipopt = next((p.name.split(".so.")[1] for p in libdir.glob("libipopt.so.*.*")), "unknown")
-    return {"imugait": own, "casadi": casadi.__version__, "ipopt": ipopt, "python": platform.python_version()}
+    from .blas import STATUS
+
+    return {"imugait": own, "casadi": casadi.__version__, "ipopt": ipopt, "blas": STATUS.get("blas", "unknown"),
+            "python": platform.python_version()}
 
 
 @dataclass
