@@ -1,7 +1,8 @@
 """Running IPOPT (through CasADi) on a collocation problem, with progress and cancellation.
 
 The built solver (CasADi expands the NLP to SX and forms the exact Hessian once) is cached by the
-problem's ``cache_key``: trials with the same subject size, sensors and configuration reuse it.
+problem's ``cache_key``: trials with the same sensor types and segments and the same configuration reuse
+it (measured data, height, mass and sensor placement are NLP parameters).
 """
 
 from __future__ import annotations

@@ -20,7 +20,9 @@ import numpy as np
 from . import goals
 from .config import SolveConfig
 from .model import Gait2dc
+from .model.functions import subject_imu, subject_residual
 from .model.layout import FORWARD_STATES, NQ, NU, NX
+from .model.sensors import sensor_geometry
 from .target import TrackingTarget
 
 NV = NX + NU  # variables per node
@@ -199,8 +201,12 @@ def node_variables(config: SolveConfig) -> np.ndarray:
 
 
 def transcribe(model: Gait2dc, config: SolveConfig, duration_s: float, speed_m_s: float | None,
-               terms_of: Callable[[Nodes], list[Term]], **problem_fields) -> CollocationProblem:
-    """Backward-Euler collocation with periodicity (spec §9–10) and the goals ``terms_of(nodes)``."""
+               terms_of: Callable[[Nodes], list[Term]], *, subject: ca.MX | None = None,
+               **problem_fields) -> CollocationProblem:
+    """Backward-Euler collocation with periodicity (spec §9–10) and the goals ``terms_of(nodes)``.
+
+    With ``subject`` (an NLP parameter [height, mass]) the dynamics are those of every subject's model
+    with height and mass as inputs, so the NLP does not depend on the subject; else ``model``'s."""
     N = config.nodes
     kept = node_variables(config)
     eliminate = len(kept) < NV
@@ -222,7 +228,10 @@ def transcribe(model: Gait2dc, config: SolveConfig, duration_s: float, speed_m_s
     else:
         X, U = node_values[:NX, :], node_values[NX:, :]
     Xdot = (X[:, 1:] - X[:, :-1]) / h
-    dyn = model.functions.f.map(N, "serial")(X[:, 1:], Xdot, U[:, 1:])   # f(x_k, (x_k − x_{k−1})/h, u_k), k=1…N
+    if subject is None:
+        dyn = model.functions.f.map(N, "serial")(X[:, 1:], Xdot, U[:, 1:])   # f(x_k, (x_k − x_{k−1})/h, u_k), k=1…N
+    else:
+        dyn = subject_residual().map(N, "serial")(X[:, 1:], Xdot, U[:, 1:], ca.repmat(subject, 1, N))
     rows = np.arange(NQ, NX) if eliminate else np.arange(NX)
     periodic_rows = np.setdiff1d(np.arange(NX), np.arange(NQ, 2 * NQ)) if eliminate else np.arange(NX)
     e_x = np.zeros(NX)
@@ -276,15 +285,20 @@ def build_problem(model: Gait2dc, target: TrackingTarget, config: SolveConfig | 
     mean = resample_cycle(target.means(), N)
     sd = resample_cycle(effective_sd(target, config.sd_floor, config.sd_fallback), N)
     n_sig = len(target.signals)
-    # measured mean and SD enter as NLP parameters, so one built solver serves every trial of the same layout
-    p = ca.MX.sym("p", 2 * n_sig * N)
-    p_mean, p_sd = ca.reshape(p[: n_sig * N], n_sig, N), ca.reshape(p[n_sig * N:], n_sig, N)
-    p_value = np.concatenate([mean.T.reshape(-1, order="F"), sd.T.reshape(-1, order="F")])
-    imu = model.functions.imu_function(target.sensors()).map(N, "serial")
+    # The measured mean and SD, the subject's height and mass and the sensors' placement enter as NLP
+    # parameters, so one built solver serves every trial with the same sensor types and segments.
+    kinds, geometry = sensor_geometry(target.sensors())
+    n_data = 2 * n_sig * N
+    p = ca.MX.sym("p", n_data + 2 + len(geometry))
+    p_mean, p_sd = ca.reshape(p[: n_sig * N], n_sig, N), ca.reshape(p[n_sig * N: n_data], n_sig, N)
+    p_subject, p_geometry = p[n_data: n_data + 2], p[n_data + 2:]
+    p_value = np.concatenate([mean.T.reshape(-1, order="F"), sd.T.reshape(-1, order="F"),
+                              [model.height_m, model.mass_kg], geometry])
+    imu = subject_imu(tuple(map(tuple, kinds))).map(N, "serial")
 
     def terms_of(nodes: Nodes) -> list[Term]:
         # q̈ at node k from the forward difference of q̇ (spec §8): Xdot column k is (x_{k+1} − x_k)/h
-        sim = imu(nodes.X[:, :N], nodes.Xdot)
+        sim = imu(nodes.X[:, :N], nodes.Xdot, ca.repmat(p_subject, 1, N), ca.repmat(p_geometry, 1, N))
         terms = []
         for kind, weight in (("acc", config.w_track_acc), ("gyro", config.w_track_gyro)):
             rows = [i for i, s in enumerate(target.signals) if s.type == kind]
@@ -293,8 +307,7 @@ def build_problem(model: Gait2dc, target: TrackingTarget, config: SolveConfig | 
                 terms.append(Term(f"track_{kind}", weight, expr, "Eq. 10"))
         return terms + effort_and_regularisation(nodes, config)
 
-    layout = [(s.type, s.segment, s.position, s.direction) for s in target.signals]
-    key = json.dumps([model.height_m, model.mass_kg, layout, config.model_dump(
-        exclude={"starts", "seed", "perturbation", "initial_guess"})], sort_keys=True, default=str)
-    return transcribe(model, config, target.duration_s, target.speed_m_s, terms_of, target=target,
+    key = json.dumps([kinds, config.model_dump(exclude={"starts", "seed", "perturbation", "initial_guess"})],
+                     sort_keys=True, default=str)
+    return transcribe(model, config, target.duration_s, target.speed_m_s, terms_of, subject=p_subject, target=target,
                       measured_mean=mean, measured_sd=sd, p=p, p_value=p_value, cache_key=key)

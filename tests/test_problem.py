@@ -102,6 +102,32 @@ def test_constraints_are_backward_euler_and_periodicity(solved):
     np.testing.assert_allclose(g[66 * N + 66:], U[N] - U[0], atol=1e-12)
 
 
+def test_one_built_solver_serves_every_subject_and_sensor_placement(p01, solved):
+    """Height, mass and the sensors' positions and directions are NLP parameters: another subject's
+    trial reuses the built solver (no second build), and the shared NLP is that subject's own."""
+    model, problem, traj = solved
+    from solver.target import Subject
+
+    moved = tuple(s.model_copy(update={"position": (s.position[0] + 0.03, s.position[1] - 0.05, s.position[2])})
+                  for s in p01.signals)
+    other = p01.model_copy(update={"subject": Subject(height_m=1.58, mass_kg=55.0), "signals": moved})
+    small = Gait2dc(1.58, 55.0)
+    theirs = build_problem(small, other, problem.config)
+    assert theirs.cache_key == problem.cache_key
+    assert build_solver(theirs) is build_solver(problem)
+    z = theirs.pack(traj.states, traj.controls, traj.duration_s, traj.speed_m_s)
+    _, terms, _ = evaluate(theirs, z)
+    expected = numpy_terms(small, other, traj, theirs.config)   # the small model's own virtual sensors
+    for name, value in expected.items():
+        assert terms[name]["value"] == pytest.approx(value, rel=1e-10), name
+    assert expected["track_acc"] != pytest.approx(numpy_terms(model, p01, traj, problem.config)["track_acc"])
+    g = np.asarray(build_solver(theirs).constraints(z / theirs.z_scale, theirs.p_value)).ravel() * theirs.g_scale
+    X, U, h = traj.states, traj.controls, traj.duration_s / theirs.nodes
+    for k in (1, 9, theirs.nodes):
+        np.testing.assert_allclose(g[66 * (k - 1): 66 * k], small.dynamics(X[k], (X[k] - X[k - 1]) / h, U[k]),
+                                   rtol=1e-12, atol=1e-10)
+
+
 def test_presets_and_bounds(p01):
     model = Gait2dc(p01.subject.height_m, p01.subject.mass_kg)
     paper = build_problem(model, p01, SolveConfig(nodes=10))

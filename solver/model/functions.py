@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import casadi as ca
 
 from . import contact, multibody, muscles, sensors
 from .kinematics import positions, velocity
 from .layout import NQ, NU, NX, SEGMENTS
-from .parameters import Parameters
+from .parameters import Parameters, scaled_parameters
 
 
 @dataclass
@@ -95,3 +96,25 @@ class ModelFunctions:
         q, qd, qdd = ca.SX.sym("q", NQ), ca.SX.sym("qd", NQ), ca.SX.sym("qdd", NQ)
         out = sensors.sensor_signals(self.acc_coefficients(q, qd, qdd), self.omegas(qd), sensor_list)
         return ca.Function("imu_q", [q, qd, qdd], [out], ["q", "qd", "qdd"], ["signals"])
+
+
+@lru_cache(maxsize=1)
+def subject_residual() -> ca.Function:
+    """f(x, ẋ, u, [height, mass]): the residual of every subject's model, height and mass as inputs."""
+    x, xdot, u, subject = ca.SX.sym("x", NX), ca.SX.sym("xdot", NX), ca.SX.sym("u", NU), ca.SX.sym("subject", 2)
+    f = ca.cse(residual(x, xdot, u, scaled_parameters(subject[0], subject[1])))
+    return ca.Function("f_subject", [x, xdot, u, subject], [f], ["x", "xdot", "u", "subject"], ["f"])
+
+
+@lru_cache(maxsize=64)
+def subject_imu(kinds: tuple[tuple[str, int], ...]) -> ca.Function:
+    """Virtual sensor signals (x, ẋ, [height, mass], geometry): sensors of the given (type, segment
+    index), each placed by 5 geometry values (p_x, p_y, d1, d2, d3; sensors.sensor_geometry)."""
+    x, xdot, subject = ca.SX.sym("x", NX), ca.SX.sym("xdot", NX), ca.SX.sym("subject", 2)
+    geometry = ca.SX.sym("geometry", 5 * len(kinds))
+    p = scaled_parameters(subject[0], subject[1])
+    q, qd, qdd = x[0:NQ], x[NQ:2 * NQ], xdot[NQ:2 * NQ]
+    coeff = sensors.accelerometer_coefficients(q, qd, qdd, positions(q, p), p)
+    out = sensors.sensor_signals_of_geometry(coeff, sensors.segment_angular_velocities(qd), list(kinds), geometry)
+    return ca.Function("imu_subject", [x, xdot, subject, geometry], [ca.cse(out)],
+                       ["x", "xdot", "subject", "geometry"], ["signals"])

@@ -168,8 +168,14 @@ def _check_subject(height_m: float, mass_kg: float) -> None:
 def build_parameters(height_m: float = 1.80, mass_kg: float = 75.0) -> Parameters:
     """The model parameters BioMAC builds for a subject (always rescaled, also for 1.80 m / 75 kg)."""
     _check_subject(height_m, mass_kg)
+    return scaled_parameters(float(height_m), float(mass_kg))
+
+
+def scaled_parameters(height_m, mass_kg) -> Parameters:
+    """The parameters for height and mass given as numbers or as CasADi symbols (one model for every
+    subject: the NLP takes them as parameters, so a built solver serves every subject)."""
     table = parameter_table()
-    seg, heel_x, toe_x = winter_segments(float(height_m), float(mass_kg))
+    seg, heel_x, toe_x = winter_segments(height_m, mass_kg)
     g = table["general"]
     muscles = []
     for row, name in zip(table["muscles"], MUSCLES, strict=True):
@@ -189,7 +195,7 @@ def build_parameters(height_m: float = 1.80, mass_kg: float = 75.0) -> Parameter
         for row, name in zip(table["joints"], JOINTS, strict=True)
     )
     return Parameters(
-        height_m=float(height_m), mass_kg=float(mass_kg), gravity=g["gravity"], airdrag=g["air_drag"],
+        height_m=height_m, mass_kg=mass_kg, gravity=g["gravity"], airdrag=g["air_drag"],
         wind=g["wind"], slope_deg=g["slope"], lambda_x=table["lambda"][0], lambda_y=table["lambda"][1],
         segments=seg, muscles=tuple(muscles), contacts=tuple(contacts), joints=joints,
     )

@@ -75,3 +75,25 @@ def sensor_signals(coefficients, omegas, sensors: list[dict]):
             out.append(d3 * omegas[b])
     return ca.vertcat(*out) if out else ca.SX(0, 1)
 
+
+
+def sensor_signals_of_geometry(coefficients, omegas, kinds: list[tuple[str, int]], geometry):
+    """`sensor_signals` with each sensor's (p_x, p_y, d1, d2, d3) taken from `geometry` (5 per sensor),
+    so that the placement can be a parameter of a function instead of a constant in it."""
+    out = []
+    for k, (kind, b) in enumerate(kinds):
+        px, py, d1, d2, d3 = (geometry[5 * k + i] for i in range(5))
+        if kind == "acc":
+            a = coefficients[6 * b: 6 * b + 6]
+            out.append(d1 * (a[0] + a[1] * px + a[2] * py) + d2 * (a[3] + a[4] * px + a[5] * py))
+        else:
+            out.append(d3 * omegas[b])
+    return ca.vertcat(*out) if out else ca.SX(0, 1)
+
+
+def sensor_geometry(sensors) -> tuple[list[tuple[str, int]], list[float]]:
+    """([(type, segment index)], [p_x, p_y, d1, d2, d3 per sensor]) of a sensor list."""
+    parsed = parse_sensors(sensors)
+    kinds = [(s["type"], s["index"]) for s in parsed]
+    geometry = [float(v) for s in parsed for v in (s["position"][0], s["position"][1], *s["direction"])]
+    return kinds, geometry
