@@ -61,25 +61,12 @@ def parse_sensors(sensors) -> list[dict]:
 
 def sensor_signals(coefficients, omegas, sensors: list[dict]):
     """s = d1·S_x + d2·S_y for accelerometers, d3·ω_b for gyroscopes (spec §8)."""
-    out = []
-    for s in parse_sensors(sensors):
-        b = s["index"]
-        px, py = s["position"][0], s["position"][1]
-        d1, d2, d3 = s["direction"]
-        if s["type"] == "acc":
-            a = coefficients[6 * b: 6 * b + 6]
-            sx = a[0] + a[1] * px + a[2] * py
-            sy = a[3] + a[4] * px + a[5] * py
-            out.append(d1 * sx + d2 * sy)
-        else:
-            out.append(d3 * omegas[b])
-    return ca.vertcat(*out) if out else ca.SX(0, 1)
-
+    return sensor_signals_of_geometry(coefficients, omegas, *sensor_geometry(sensors))
 
 
 def sensor_signals_of_geometry(coefficients, omegas, kinds: list[tuple[str, int]], geometry):
-    """`sensor_signals` with each sensor's (p_x, p_y, d1, d2, d3) taken from `geometry` (5 per sensor),
-    so that the placement can be a parameter of a function instead of a constant in it."""
+    """The signals of sensors of the given (type, segment index), each placed by five values of
+    `geometry` (p_x, p_y, d1, d2, d3): numbers, or symbols when the placement is a parameter."""
     out = []
     for k, (kind, b) in enumerate(kinds):
         px, py, d1, d2, d3 = (geometry[5 * k + i] for i in range(5))
