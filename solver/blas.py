@@ -91,7 +91,10 @@ def use_fast_blas() -> dict[str, str]:
     if "reason" in STATUS:   # set up (or refused) once per process
         return STATUS
     STATUS.clear()
-    reason = _set_up()
+    try:
+        reason = _set_up()
+    except (OSError, subprocess.SubprocessError) as exc:   # a read-only cache, a failing compiler
+        reason = f"could not build or load the forwarding library: {exc}"
     STATUS.setdefault("blas", "casadi bundled OpenBLAS (Core2 kernels)")
     STATUS["reason"] = reason
     return STATUS

@@ -76,3 +76,10 @@ def test_the_forwarding_library_covers_every_routine_casadi_imports(tmp_path):
     assert {"dgemm_", "dtrsm_", "dgemmt_"} <= wanted   # what MUMPS's factorisation calls
     needed, exported, _ = blas._elf(Path(blas._HANDLES[0]._name))
     assert needed[0].startswith("libscipy_openblas") and wanted <= exported
+
+
+def test_a_cache_that_cannot_be_written_leaves_the_bundled_blas(tmp_path):
+    broken = probe(tmp_path, IMUGAIT_CACHE_DIR="/proc/imugait-cannot-write-here")
+    assert broken["status"] == "Solve_Succeeded"
+    assert broken["bundled_mapped"] and not broken["scipy_mapped"]
+    assert broken["status_blas"]["reason"].startswith("could not build")
