@@ -81,5 +81,5 @@ def test_the_forwarding_library_covers_every_routine_casadi_imports(tmp_path):
 def test_a_cache_that_cannot_be_written_leaves_the_bundled_blas(tmp_path):
     broken = probe(tmp_path, IMUGAIT_CACHE_DIR="/proc/imugait-cannot-write-here")
     assert broken["status"] == "Solve_Succeeded"
-    assert broken["bundled_mapped"] and not broken["scipy_mapped"]
+    assert broken["bundled_mapped"]      # (importing scipy_openblas32 maps its library, unused here)
     assert broken["status_blas"]["reason"].startswith("could not build")
