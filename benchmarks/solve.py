@@ -9,7 +9,9 @@ Trials:
 - running: the synthetic running round trip: the shipped running cycle's virtual IMU signals with
   noise (seed 2), solved from the shipped walking guess;
 - feet: the foot-sensors-only walking round trip: the shipped walking cycle's two foot IMUs with
-  noise (seed 1), solved from a seeded 10 % perturbation of that cycle.
+  noise (seed 1), solved from a seeded 10 % perturbation of that cycle;
+- subject (not in the default set): P01's signals for a 1.80 m, 80 kg subject with every sensor moved
+  by 2 cm; run after p01 (`--cases p01,subject`) its build shows the shared solver (a cache hit).
 
 For each: the problem build (CasADi expansion and IPOPT set-up, cached for the later solves and
 reported separately), then `repeats` solves in this process: median, min and max wall time,
@@ -58,7 +60,19 @@ def cases(nodes: int):
                                   seed=1)
         return target, perturbed(truth, np.random.default_rng(7), 0.1)
 
-    return {"p01": p01, "running": running, "feet": feet}
+    def subject():
+        # another subject (1.80 m, 80 kg) with every sensor moved by 2 cm: after p01 its build is a
+        # cache hit, since height, mass and placement are NLP parameters
+        from solver.target import Subject
+
+        target, guess = p01()
+        moved = tuple(s.model_copy(update={"position": (s.position[0] + 0.02, s.position[1] - 0.02, s.position[2])})
+                      for s in target.signals)
+        other = target.model_copy(update={"subject": Subject(height_m=1.80, mass_kg=80.0), "signals": moved})
+        walking, h = shipped_guess("walking")
+        return other, adapt_guess(walking, h, other, nodes)
+
+    return {"p01": p01, "running": running, "feet": feet, "subject": subject}
 
 
 def parse_set(items: list[str]) -> dict:
