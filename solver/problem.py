@@ -294,7 +294,7 @@ def build_problem(model: Gait2dc, target: TrackingTarget, config: SolveConfig | 
     p_subject, p_geometry = p[n_data: n_data + 2], p[n_data + 2:]
     p_value = np.concatenate([mean.T.reshape(-1, order="F"), sd.T.reshape(-1, order="F"),
                               [model.height_m, model.mass_kg], geometry])
-    imu = subject_imu(tuple(map(tuple, kinds))).map(N, "serial")
+    imu = subject_imu(tuple(kinds)).map(N, "serial")
 
     def terms_of(nodes: Nodes) -> list[Term]:
         # q̈ at node k from the forward difference of q̇ (spec §8): Xdot column k is (x_{k+1} − x_k)/h
