@@ -8,10 +8,12 @@ import pytest
 from solver import SolveConfig, solve
 from solver.trials import read_trial
 
-# `python benchmarks/solve.py --nodes 20 --repeats 1` measured 155 iterations, and 137–215 (median 191) from
-# five starts perturbed by 1e-4 (`--jitter 1e-4 --repeats 5`; the count is chaotic in rounding-level changes);
-# benchmarks/README.md. The bound leaves room for harmless changes of the path above the largest of those,
-# and catches a formulation that converges worse (the exact Hessian: median 245, up to 278).
+# `python benchmarks/solve.py --nodes 20 --repeats 1` measured 155 iterations with CasADi's bundled BLAS, and
+# 137–215 (median 191) from five starts perturbed by 1e-4 (`--jitter 1e-4 --repeats 5`; the count is chaotic
+# in rounding-level changes); with scipy-openblas under MUMPS (solver.blas, the default since session 4) the
+# same start takes 221, and 16 starts 113–285 (median 198; the bundled BLAS 117–352, median 182):
+# benchmarks/README.md. The bound sits above the median of either and catches a formulation that converges
+# worse (the exact Hessian: median 245, up to 278); a harmless change of the path can still cross it.
 MAX_ITERATIONS_N20 = 250
 
 
