@@ -107,6 +107,8 @@ def _set_up() -> str:
         return f"no forwarding library for {sys.platform}/{platform.machine()}"
     if _ipopt_loaded():
         return "IPOPT was loaded before solver.blas"
+    # one solve, one core: OpenBLAS reads this when its library loads, which importing the package does
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     try:
         import casadi
         import scipy_openblas32
@@ -116,8 +118,10 @@ def _set_up() -> str:
 
     casadi_dir = Path(casadi.__file__).parent
     target = Path(scipy_openblas32.get_lib_dir()) / f"lib{scipy_openblas32.get_library()}.so"
-    if not (casadi_dir / SONAME).exists() or not target.exists():
-        return "no bundled BLAS to replace" if target.exists() else f"missing {target}"
+    if not (casadi_dir / SONAME).exists():
+        return "no bundled BLAS to replace"
+    if not target.exists():
+        return f"missing {target}"
     key = hashlib.sha256(json.dumps([casadi.__version__, scipy_openblas32.__version__, str(target)]).encode())
     shim = cache_dir() / f"blas-forward-{key.hexdigest()[:16]}.so"
     if not shim.exists():
@@ -137,7 +141,6 @@ def _set_up() -> str:
                             "-Wl,--no-as-needed", str(target), f"-Wl,-rpath,{target.parent}"],
                            check=True, capture_output=True)
             os.replace(partial, shim)   # two workers may build it at once
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # one solve, one core (read when OpenBLAS loads)
     _HANDLES.append(ctypes.CDLL(str(shim), mode=ctypes.RTLD_GLOBAL))
     corename = ctypes.CDLL(str(target)).scipy_openblas_get_corename
     corename.restype = ctypes.c_char_p

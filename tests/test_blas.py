@@ -32,8 +32,14 @@ PROBE = textwrap.dedent("""
     s = ca.nlpsol("probe", "ipopt", nlp, {"print_time": 0, "ipopt.print_level": 0, "ipopt.sb": "yes"})
     out = s(x0=0, lbg=-1, ubg=1)
     maps = open("/proc/self/maps").read()
-    print(json.dumps({"x": np.asarray(out["x"]).ravel().tolist(), "status": s.stats()["return_status"],
-                      "status_blas": STATUS, "bundled_mapped": "libcasadi-tp-openblas" in maps,
+    threads = None
+    if "scipy_openblas32/lib/libscipy_openblas.so" in maps:
+        import ctypes, scipy_openblas32
+        lib = ctypes.CDLL(scipy_openblas32.get_lib_dir() + "/libscipy_openblas.so")
+        threads = lib.scipy_openblas_get_num_threads()
+    print(json.dumps({"threads": threads, "x": np.asarray(out["x"]).ravel().tolist(),
+                      "status": s.stats()["return_status"], "status_blas": STATUS,
+                      "bundled_mapped": "libcasadi-tp-openblas" in maps,
                       "scipy_mapped": "scipy_openblas32/lib/libscipy_openblas.so" in maps}))
 """)
 
@@ -48,8 +54,9 @@ def probe(tmp_path, **env) -> dict:
 
 def test_mumps_uses_scipy_openblas_and_agrees_with_the_bundled_blas(tmp_path):
     pytest.importorskip("scipy_openblas32")
-    fast = probe(tmp_path)
+    fast = probe(tmp_path, OMP_NUM_THREADS="4")   # a solve uses one core whatever OpenMP is told
     assert fast["status_blas"]["reason"] == "done", fast["status_blas"]
+    assert fast["threads"] == 1
     assert fast["scipy_mapped"] and not fast["bundled_mapped"]
     assert "scipy-openblas32" in fast["status_blas"]["blas"]
 
