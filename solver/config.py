@@ -67,6 +67,11 @@ class SolveConfig(BaseModel):
                                 "0 avoids the ~3,500 delayed pivots of each KKT factorisation (40 % less time "
                                 "each) but made the running round trip need 914 instead of 294 iterations")
     mu_strategy: Literal["adaptive", "monotone"] = "adaptive"
+    mu_centrality: Literal["none", "log", "reciprocal", "cubed-reciprocal"] = Field(
+        "reciprocal", description="IPOPT quality_function_centrality of the adaptive μ oracle: 'reciprocal' "
+        "penalises a μ that leaves some complementarity products far below the average (the excitations "
+        "nearing their zero bound cut most steps otherwise); benchmarks/README.md: P01 in 203 instead of 268 "
+        "iterations and at the lowest optimum from five of five starts; 'none' is IPOPT's default")
     scaling: Literal["nominal", "curvature", "none"] = Field(
         "nominal", description="variable scales: 'nominal' uses typical magnitudes; 'curvature' balances "
         "the Lagrangian's curvature across variables (problem.curvature_scales; faster on P01, but the "

@@ -110,6 +110,7 @@ def ipopt_options(problem: CollocationProblem, callback=None) -> dict:
         "max_wall_time": c.max_wall_time_s,
         "linear_solver": c.linear_solver,
         "mu_strategy": c.mu_strategy,
+        "quality_function_centrality": c.mu_centrality,
         "hessian_approximation": "limited-memory" if c.hessian == "limited-memory" else "exact",
         "print_level": 0,
         "sb": "yes",

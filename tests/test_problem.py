@@ -223,3 +223,8 @@ def test_every_scaling_is_the_same_nlp(p01, solved):
     assert ipopt_options(problem)["ipopt"]["mumps_pivtol"] == problem.config.mumps_pivtol
     pivot0 = build_problem(model, p01, problem.config.model_copy(update={"mumps_pivtol": 0.0}))
     assert ipopt_options(pivot0)["ipopt"]["mumps_pivtol"] == 0.0
+    # the μ oracle's centrality term reaches IPOPT, and a problem with another one gets its own solver
+    assert ipopt_options(problem)["ipopt"]["quality_function_centrality"] == "reciprocal"
+    plain = build_problem(model, p01, problem.config.model_copy(update={"mu_centrality": "none"}))
+    assert ipopt_options(plain)["ipopt"]["quality_function_centrality"] == "none"
+    assert plain.cache_key != problem.cache_key
