@@ -1,20 +1,28 @@
-"""A small real solve of P01 from the shipped guess, whose iteration count must stay under a bound set
-from the benchmark (iterations, not seconds: a noisy machine cannot fail it)."""
+"""Small real solves of P01 whose iteration counts must stay under bounds set from the benchmark
+(iterations, not seconds: a noisy machine cannot fail it)."""
 
+import statistics
 from importlib.resources import files
 
+import numpy as np
 import pytest
 
 from solver import SolveConfig, solve
+from solver.guess import shipped_guess
+from solver.solve import adapt_guess, perturbed
 from solver.trials import read_trial
 
-# `python benchmarks/solve.py --nodes 20 --repeats 1` measured 155 iterations with CasADi's bundled BLAS, and
-# 137–215 (median 191) from five starts perturbed by 1e-4 (`--jitter 1e-4 --repeats 5`; the count is chaotic
-# in rounding-level changes); with scipy-openblas under MUMPS (solver.blas, the default since session 4) the
-# same start takes 221, and 16 starts 113–285 (median 198; the bundled BLAS 117–352, median 182):
-# benchmarks/README.md. The bound sits above the median of either and catches a formulation that converges
-# worse (the exact Hessian: median 245, up to 278); a harmless change of the path can still cross it.
-MAX_ITERATIONS_N20 = 250
+# The iteration count of this problem is chaotic in rounding-level changes, and the BLAS picks its kernels by
+# CPU, so one path is a poor bound: at N = 20, 16 starts perturbed by 1e-4 (`python benchmarks/solve.py
+# --nodes 20 --repeats 16 --jitter 1e-4`) took 132–332 iterations (median 178)
+# before the μ oracle's centrality term (SolveConfig.mu_centrality) and 144–321 (median 176) with it, on one
+# machine; the unperturbed start alone took 221 on an AMD EPYC and 227 on an Intel Xeon. So the check is the
+# median over five starts, which crosses the bound only if three of them do (about 0.2 % of the time, by
+# the 16 measured with the default), while a formulation that converges markedly worse (the exact Hessian: median
+# 245 from five starts, up to 278) fails it about half of the time. Single paths get the wide bound.
+MEDIAN_ITERATIONS_N20 = 250
+MAX_ITERATIONS_N20 = 450
+JITTER = 1e-4
 
 
 @pytest.fixture(scope="module")
@@ -23,9 +31,21 @@ def p01():
     return target
 
 
-def test_small_solve_converges_within_the_iteration_budget(p01):
+@pytest.fixture(scope="module")
+def small_solves(p01):
+    """The shipped guess's path (with its progress reports) and four perturbed starts, at N = 20."""
+    config = SolveConfig(nodes=20)
     progress = []
-    sol = solve(p01, SolveConfig(nodes=20), progress=progress.append)
+    first = solve(p01, config, progress=progress.append)
+    walking, height = shipped_guess("walking")
+    guess = adapt_guess(walking, height, p01, config.nodes)
+    others = [solve(p01, config, initial_guess=perturbed(guess, np.random.default_rng(seed), JITTER))
+              for seed in range(1, 5)]
+    return first, progress, others
+
+
+def test_small_solve_converges_within_the_iteration_budget(small_solves):
+    sol, progress, others = small_solves
     c = sol.convergence
     assert c.success, c.status
     assert c.iterations <= MAX_ITERATIONS_N20, f"{c.iterations} iterations (bound {MAX_ITERATIONS_N20})"
@@ -38,6 +58,18 @@ def test_small_solve_converges_within_the_iteration_budget(p01):
     assert c.constraint_violation <= SolveConfig().constr_viol_tol
     assert 1.0 < sol.speed_m_s < 1.5
     assert sol.validation["angle_knee_r"]["rho"] > 0.95
+
+
+def test_median_iterations_over_five_starts_stay_under_the_bound(small_solves):
+    first, _, others = small_solves
+    runs = [first, *others]
+    assert all(s.convergence.success for s in runs), [s.convergence.status for s in runs]
+    counts = sorted(s.convergence.iterations for s in runs)
+    assert max(counts) <= MAX_ITERATIONS_N20, counts
+    assert statistics.median(counts) <= MEDIAN_ITERATIONS_N20, f"{counts} (median bound {MEDIAN_ITERATIONS_N20})"
+    # the same optimum (two local optima were seen at N = 20, 1.2 % apart: 15.2724 and 15.4525)
+    objectives = [s.convergence.objective for s in runs]
+    assert max(objectives) < 15.46, objectives
 
 
 def test_cancellation_stops_a_running_solve(p01):
