@@ -12,14 +12,15 @@ from solver.guess import shipped_guess
 from solver.solve import adapt_guess, perturbed
 from solver.trials import read_trial
 
-# The iteration count of this problem is chaotic in rounding-level changes, and the BLAS picks its kernels by
-# CPU, so one path is a poor bound: at N = 20, 16 starts perturbed by 1e-4 (`python benchmarks/solve.py
-# --nodes 20 --repeats 16 --jitter 1e-4`) took 132–332 iterations (median 178)
-# before the μ oracle's centrality term (SolveConfig.mu_centrality) and 144–321 (median 176) with it, on one
-# machine; the unperturbed start alone took 221 on an AMD EPYC and 227 on an Intel Xeon. So the check is the
-# median over five starts, which crosses the bound only if three of them do (about 0.2 % of the time, by
-# the 16 measured with the default), while a formulation that converges markedly worse (the exact Hessian: median
-# 245 from five starts, up to 278) fails it about half of the time. Single paths get the wide bound.
+# The iteration count of this problem is chaotic in rounding-level changes, and the BLAS picks its kernels
+# by CPU, so one path is a poor bound. At N = 20, 16 starts perturbed by 1e-4 (`python benchmarks/solve.py
+# --nodes 20 --repeats 16 --jitter 1e-4`, one machine) took 132–332 iterations (median 178) before the μ
+# oracle's centrality term (SolveConfig.mu_centrality) and 144–321 (median 176) with it; the unperturbed
+# start of the old default took 221 on an AMD EPYC and 227 on an Intel Xeon. So the check is the median
+# over five starts, which crosses the bound only if three of them do (about 0.2 % of the time, by the 16
+# measured with the default), while a formulation that converges markedly worse (session 3's exact
+# Hessian: median 245 from five starts, up to 278) fails it about half of the time. Single paths get the
+# wide bound.
 MEDIAN_ITERATIONS_N20 = 250
 MAX_ITERATIONS_N20 = 450
 JITTER = 1e-4
@@ -45,7 +46,7 @@ def small_solves(p01):
 
 
 def test_small_solve_converges_within_the_iteration_budget(small_solves):
-    sol, progress, others = small_solves
+    sol, progress, _ = small_solves
     c = sol.convergence
     assert c.success, c.status
     assert c.iterations <= MAX_ITERATIONS_N20, f"{c.iterations} iterations (bound {MAX_ITERATIONS_N20})"
