@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from .blas import use_fast_blas
+from .heap import retained_heap
 from .hessian import convexified_hessian
 from .problem import CollocationProblem
 
@@ -211,7 +212,8 @@ def solve_nlp(problem: CollocationProblem, z0_unscaled: np.ndarray, *, start: in
     t0[0] = time.perf_counter()
     cpu0 = time.process_time()
     try:
-        sol = built.solver(**args)
+        with retained_heap():   # MUMPS's work arrays stay mapped between factorisations (solver.heap)
+            sol = built.solver(**args)
     finally:
         built.callback.report = None
     wall, cpu = time.perf_counter() - t0[0], time.process_time() - cpu0
