@@ -1,12 +1,13 @@
 """Keep freed C-heap memory during a solve, so that MUMPS does not fault its work arrays in anew.
 
 MUMPS allocates its work arrays (tens of MB at N = 100) at every factorisation of IPOPT's KKT
-system, 2.5 times per iteration, and frees them afterwards. glibc serves blocks that large with
-mmap and unmaps them on free (or trims the top of the heap), so each factorisation page-faults and
-zeroes fresh pages: 6.2 s of system time in a 25 s P01 solve (`/usr/bin/time`). Inside
-:func:`retained_heap` large blocks come from the heap and freed memory stays there until the solve
-ends, when it is handed back (``malloc_trim``). Measured (benchmarks/README.md): P01 in 21.7 instead
-of 25.3 s, the same path and the same peak memory.
+system, one to three times per iteration, and frees them afterwards. glibc serves blocks that large
+with mmap and unmaps them on free (or trims the top of the heap), so each factorisation page-faults
+and zeroes fresh pages: 7.6 s of system time in a process that built P01 and solved it three times
+in 24 s each (`/usr/bin/time`). Inside :func:`retained_heap` large blocks come from the heap and
+freed memory stays there until the solve ends, when it is handed back (``malloc_trim``). Measured
+(benchmarks/README.md): P01 in 21.4 instead of 23.6 s, system time 0.7 s, the same path and the
+same peak memory.
 
 Only with glibc. Nothing is changed when the environment sets glibc's own allocator tunables
 (``MALLOC_*``, ``GLIBC_TUNABLES``: the user chose) or ``IMUGAIT_RETAIN_HEAP=0``.
