@@ -64,3 +64,56 @@ def convexified_hessian(problem) -> ca.Function:
             hess = hess + ca.mtimes(J.T, ca.mtimes(ca.diag(weight), J))
     return ca.Function("hess_lag_convexified", [z, problem.p, lam_f, lam_g], [ca.triu(hess)],
                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"]).expand()
+
+
+class HessianPhase(ca.Callback):
+    """0 during the first ``warmup`` Hessian evaluations of a solve, 1 after; ``reset()`` before each solve.
+
+    IPOPT evaluates the Hessian once per iteration, so this counts iterations. Its input (λ_f) is there
+    only so that CasADi evaluates it at every call of the Hessian instead of once as a constant."""
+
+    def __init__(self, warmup: int):
+        ca.Callback.__init__(self)
+        self.warmup, self.evaluations = warmup, 0
+        self.construct("hessian_phase", {})
+
+    def reset(self) -> None:
+        self.evaluations = 0
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(1)
+
+    def eval(self, arg):
+        self.evaluations += 1
+        return [1.0 if self.evaluations > self.warmup else 0.0]
+
+
+def phased_hessian(problem, phase: ca.Function) -> ca.Function:
+    """The convexified Hessian, without the curvature of every row but the contact laws' while phase = 0.
+
+    During the warm-up the Newton matrix is the objective's Hessian (nearly convex: a sum of squares)
+    plus the contact laws' PSD parts, so IPOPT needs no inertia correction; the rows left out (the
+    multibody, muscle and spring-damper dynamics) are the ones whose curvature made the full Hessian
+    indefinite on nearly every iteration far from the optimum, where IPOPT then factorised the KKT
+    matrix about twice per iteration and damped every step by δ·I. Only the Newton matrix differs;
+    the KKT conditions, and so the optimum, are the convexified Hessian's."""
+    full = convexified_hessian(problem)
+    normal, friction = contact_law_rows(problem)
+    contact = np.zeros(problem.constraints.shape[0])
+    contact[normal] = 1.0
+    contact[np.concatenate(friction)] = 1.0
+    z, p = ca.MX.sym("x", problem.z.shape[0]), ca.MX.sym("p", problem.p.shape[0])
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", problem.constraints.shape[0])
+    s = phase.call([lam_f])[0]
+    lam = lam_g * (ca.DM(contact) + s * ca.DM(1.0 - contact))
+    return ca.Function("hess_lag_phased", [z, p, lam_f, lam_g], [full(z, p, lam_f, lam)],
+                       ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
