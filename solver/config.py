@@ -58,15 +58,6 @@ class SolveConfig(BaseModel):
         "contact laws' rows keep only the positive semidefinite part of their curvature (solver.hessian; same "
         "optimum, fewer iterations and a more repeatable optimum in benchmarks/README.md); 'exact': IPOPT on "
         "CasADi's exact Hessian; 'limited-memory': IPOPT's L-BFGS")
-    hessian_warmup_iterations: int = Field(
-        0, ge=0, description="with the convexified Hessian: the first K iterations of a solve leave the "
-        "dynamics' curvature out of the Newton matrix (the objective's Hessian and the contact laws' positive "
-        "semidefinite parts only: solver.hessian.phased_hessian), so that far from the optimum no step needs "
-        "IPOPT's inertia correction (one KKT factorisation per iteration instead of about two) and no step is "
-        "damped by it; the full convexified Hessian from iteration K+1 on. 0 (default) turns it off: with 40, "
-        "five perturbed starts each, the running round trip took 22 % less time, P01 the same and the "
-        "feet-only trip (two sensors, so the objective alone has little curvature) 26 % more "
-        "(benchmarks/README.md)")
     tol: float = Field(1e-4, gt=0, description="IPOPT tol (scaled NLP error)")
     constr_viol_tol: float = Field(1e-4, gt=0, description="IPOPT constr_viol_tol (max |constraint| at the end)")
     max_iter: int = Field(3000, ge=0, description="0: evaluate the terms at the initial guess, do not solve")

@@ -17,7 +17,7 @@ import numpy as np
 
 from .blas import use_fast_blas
 from .heap import retained_heap
-from .hessian import HessianPhase, convexified_hessian, phased_hessian
+from .hessian import convexified_hessian
 from .problem import CollocationProblem
 
 use_fast_blas()   # before IPOPT's libraries are first loaded (solver.blas says why)
@@ -102,8 +102,7 @@ class _IterationCallback(ca.Callback):
         return [1 if stop else 0]
 
 
-def ipopt_options(problem: CollocationProblem, callback=None, phase: HessianPhase | None = None) -> dict:
-    """CasADi's nlpsol options for the problem's configuration; `phase` counts the Hessian warm-up."""
+def ipopt_options(problem: CollocationProblem, callback=None) -> dict:
     c = problem.config
     opts = {
         "tol": c.tol,
@@ -124,7 +123,7 @@ def ipopt_options(problem: CollocationProblem, callback=None, phase: HessianPhas
     if callback is not None:
         out["iteration_callback"] = callback
     if c.hessian == "convexified":
-        out["hess_lag"] = phased_hessian(problem, phase) if phase is not None else convexified_hessian(problem)
+        out["hess_lag"] = convexified_hessian(problem)
     return out
 
 
@@ -137,7 +136,6 @@ class BuiltSolver:
     constraints: ca.Function    # (z, p) -> g (scaled rows)
     grad_lagrangian: ca.Function  # (z, p, lam_g) -> ∇f + J_gᵀ λ
     build_time_s: float
-    hessian_phase: HessianPhase | None = None   # reset before each solve (the warm-up counts iterations)
 
 
 _CACHE: OrderedDict[str, BuiltSolver] = OrderedDict()
@@ -153,11 +151,8 @@ def build_solver(problem: CollocationProblem) -> BuiltSolver:
     z, p, g = problem.z, problem.p, problem.constraints
     lam = ca.MX.sym("lam", g.shape[0])
     cb = _IterationCallback(z.shape[0], g.shape[0], p.shape[0])
-    c = problem.config
-    warm_up = c.hessian == "convexified" and c.hessian_warmup_iterations > 0
-    phase = HessianPhase(c.hessian_warmup_iterations) if warm_up else None
     solver = ca.nlpsol("imugait", "ipopt", {"x": z, "p": p, "f": problem.objective, "g": g},
-                       ipopt_options(problem, cb, phase))
+                       ipopt_options(problem, cb))
     built = BuiltSolver(
         solver=solver, callback=cb,
         objective=ca.Function("objective", [z, p], [problem.objective]).expand(),
@@ -165,7 +160,7 @@ def build_solver(problem: CollocationProblem) -> BuiltSolver:
         constraints=ca.Function("constraints", [z, p], [g]).expand(),
         grad_lagrangian=ca.Function("grad_lag", [z, p, lam],
                                     [ca.gradient(problem.objective + ca.dot(lam, g), z)]).expand(),
-        build_time_s=time.perf_counter() - t0, hessian_phase=phase)
+        build_time_s=time.perf_counter() - t0)
     if key is not None:
         _CACHE[key] = built
         while len(_CACHE) > _CACHE_SIZE:
@@ -214,8 +209,6 @@ def solve_nlp(problem: CollocationProblem, z0_unscaled: np.ndarray, *, start: in
         args["lam_g0"] = lam_g0
     if lam_x0 is not None:
         args["lam_x0"] = lam_x0
-    if built.hessian_phase is not None:
-        built.hessian_phase.reset()
     t0[0] = time.perf_counter()
     cpu0 = time.process_time()
     try:

@@ -9,7 +9,7 @@ import pytest
 
 from solver.config import SolveConfig
 from solver.guess import shipped_guess
-from solver.hessian import HessianPhase, contact_law_rows, convexified_hessian, phased_hessian
+from solver.hessian import contact_law_rows, convexified_hessian
 from solver.model import Gait2dc
 from solver.model.contact import friction_residual, normal_residual, slip_arguments
 from solver.problem import build_problem
@@ -102,26 +102,3 @@ def test_the_contact_laws_contribute_only_positive_semidefinite_curvature(small_
     assert whole.min() < -1e-3 * whole.max()        # the exact contact curvature is indefinite here
     assert kept.min() >= -1e-10 * kept.max()
     assert kept.max() > 0
-
-
-def test_the_warm_up_leaves_out_the_curvature_of_every_row_but_the_contact_laws(small_problem):
-    problem, z, exact, convexified = small_problem
-    p = problem.p_value
-    phase = HessianPhase(2)
-    phased = phased_hessian(problem, phase)
-    normal, friction = contact_law_rows(problem)
-    rows = np.concatenate([normal, *friction])
-    lam = np.random.default_rng(7).normal(size=problem.constraints.shape[0])
-    contact_only = np.zeros_like(lam)
-    contact_only[rows] = lam[rows]
-    # oracle: the objective's own Hessian (CasADi, exact) plus the contact laws' PSD parts
-    expected = full(exact(z, p, 1.0, np.zeros_like(lam))) + full(convexified(z, p, 0.0, contact_only))
-    for _ in range(2):   # one evaluation per IPOPT iteration
-        warm = full(phased(z, p, 1.0, lam))
-        np.testing.assert_allclose(warm, expected, rtol=0, atol=1e-12 * np.abs(expected).max())
-    after = full(phased(z, p, 1.0, lam))
-    whole = full(convexified(z, p, 1.0, lam))
-    np.testing.assert_allclose(after, whole, rtol=0, atol=1e-12 * np.abs(whole).max())
-    assert np.abs(after - warm).max() > 1e-3 * np.abs(whole).max()   # the dynamics' curvature is what it leaves out
-    phase.reset()    # every solve starts with the warm-up again
-    np.testing.assert_allclose(full(phased(z, p, 1.0, lam)), warm, rtol=0, atol=1e-12 * np.abs(expected).max())

@@ -83,24 +83,3 @@ def test_cancellation_stops_a_running_solve(p01):
     assert not sol.convergence.success
     assert sol.convergence.status == "User_Requested_Stop"
     assert sol.convergence.iterations <= 6
-
-
-def test_the_hessian_warm_up_counts_each_solves_iterations_and_converges(p01, small_solves):
-    from solver.ipopt import build_solver
-    from solver.model import Gait2dc
-    from solver.problem import build_problem
-
-    config = SolveConfig(nodes=20, hessian_warmup_iterations=15)
-    phase = build_solver(build_problem(Gait2dc(p01.subject.height_m, p01.subject.mass_kg), p01, config)).hessian_phase
-    assert phase is not None and phase.warmup == 15
-    counts = []
-    for _ in range(2):   # the cached solver's counter starts again with every solve
-        sol = solve(p01, config)
-        assert sol.convergence.success, sol.convergence.status
-        counts.append((sol.convergence.iterations, phase.evaluations))
-    for iterations, evaluations in counts:
-        assert iterations <= evaluations <= iterations + 1, counts   # one Hessian per iteration
-    assert sol.convergence.iterations <= MAX_ITERATIONS_N20
-    assert sol.convergence.constraint_violation <= config.constr_viol_tol
-    # a local optimum, not always the default's: here 15.856 against 15.4525 (one reason it is off by default)
-    assert sol.convergence.objective < 1.05 * small_solves[0].convergence.objective
