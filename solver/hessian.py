@@ -16,6 +16,10 @@ Every other row and the objective keep their exact Hessian. The KKT conditions, 
 optimum, are unchanged: only the Newton matrix differs, in rows where the exact one was indefinite.
 Measured (benchmarks/README.md, medians over five slightly perturbed starts): P01 in 240 instead of
 265 iterations and at the same optimum from every start, the running round trip in 227 instead of 297.
+
+solver.intervals builds the same matrix interval by interval, in well under a second instead of
+some 12 s at N = 100, and is what IPOPT gets; this construction from the whole NLP remains for
+``eliminate_velocities`` (whose q̇ couple three nodes) and as the tests' oracle.
 """
 
 from __future__ import annotations

@@ -18,6 +18,8 @@ import numpy as np
 from .blas import use_fast_blas
 from .heap import retained_heap
 from .hessian import convexified_hessian
+from .intervals import applies as intervals_apply
+from .intervals import interval_gradient, interval_hessian, interval_jacobian
 from .problem import CollocationProblem
 
 use_fast_blas()   # before IPOPT's libraries are first loaded (solver.blas says why)
@@ -122,8 +124,11 @@ def ipopt_options(problem: CollocationProblem, callback=None) -> dict:
     out = {"ipopt": opts, "print_time": False, "expand": True}
     if callback is not None:
         out["iteration_callback"] = callback
+    by_intervals = intervals_apply(problem)   # the same matrices as CasADi's, far quicker to build
+    if by_intervals:
+        out["jac_g"], out["grad_f"] = interval_jacobian(problem), interval_gradient(problem)
     if c.hessian == "convexified":
-        out["hess_lag"] = convexified_hessian(problem)
+        out["hess_lag"] = interval_hessian(problem) if by_intervals else convexified_hessian(problem)
     return out
 
 
@@ -151,15 +156,20 @@ def build_solver(problem: CollocationProblem) -> BuiltSolver:
     z, p, g = problem.z, problem.p, problem.constraints
     lam = ca.MX.sym("lam", g.shape[0])
     cb = _IterationCallback(z.shape[0], g.shape[0], p.shape[0])
-    solver = ca.nlpsol("imugait", "ipopt", {"x": z, "p": p, "f": problem.objective, "g": g},
-                       ipopt_options(problem, cb))
+    options = ipopt_options(problem, cb)
+    solver = ca.nlpsol("imugait", "ipopt", {"x": z, "p": p, "f": problem.objective, "g": g}, options)
+    if "jac_g" in options:   # ∇f + J_gᵀλ from the interval functions: no differentiation of the whole NLP
+        grad_lagrangian = ca.Function("grad_lag", [z, p, lam], [options["grad_f"](z, p)[1]
+                                                                + ca.mtimes(options["jac_g"](z, p)[1].T, lam)])
+    else:
+        grad_lagrangian = ca.Function("grad_lag", [z, p, lam],
+                                      [ca.gradient(problem.objective + ca.dot(lam, g), z)]).expand()
     built = BuiltSolver(
         solver=solver, callback=cb,
         objective=ca.Function("objective", [z, p], [problem.objective]).expand(),
         terms=ca.Function("terms", [z, p], [ca.vertcat(*[t.expr for t in problem.terms])]).expand(),
         constraints=ca.Function("constraints", [z, p], [g]).expand(),
-        grad_lagrangian=ca.Function("grad_lag", [z, p, lam],
-                                    [ca.gradient(problem.objective + ca.dot(lam, g), z)]).expand(),
+        grad_lagrangian=grad_lagrangian,
         build_time_s=time.perf_counter() - t0)
     if key is not None:
         _CACHE[key] = built

@@ -1,0 +1,132 @@
+"""The derivatives built interval by interval (solver.intervals) are the same matrices as those
+differentiated from the whole NLP: CasADi's exact Hessian and Jacobian, and solver.hessian's
+convexified Hessian."""
+
+from importlib.resources import files
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from solver import SolveConfig
+from solver.guess import shipped_guess
+from solver.hessian import convexified_hessian
+from solver.intervals import applies, interval_gradient, interval_hessian, interval_jacobian
+from solver.ipopt import ipopt_options
+from solver.model import Gait2dc
+from solver.problem import build_problem
+from solver.roundtrip import simulated_target, study_sensors
+from solver.trials import read_trial
+
+N = 10
+
+
+def p01_problem(**config):
+    target, _ = read_trial(files("solver.trials").joinpath("data/P01_normwalking.mat"))
+    model = Gait2dc(target.subject.height_m, target.subject.mass_kg)
+    return build_problem(model, target, SolveConfig(nodes=N, **config))
+
+
+def feet_problem(**config):
+    truth, height = shipped_guess("walking")
+    model = Gait2dc(height, 70.0)
+    target = simulated_target(model, truth.resampled(N), study_sensors(("foot_r", "foot_l")), "walking", seed=1)
+    return build_problem(model, target, SolveConfig(nodes=N, **config))
+
+
+def point(problem, seed):
+    """A walking cycle (perturbed) and random multipliers of every row, T and V off their guesses."""
+    rng = np.random.default_rng(seed)
+    guess, _ = shipped_guess("walking")
+    guess = guess.resampled(N)
+    states = guess.states + 0.01 * rng.normal(size=guess.states.shape)
+    z = problem.pack(states, guess.controls + 0.05, 1.13, 1.21) / problem.z_scale
+    return z, 30 * rng.normal(size=problem.constraints.shape[0])
+
+
+def exact_hessian(problem):
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", problem.constraints.shape[0])
+    lagrangian = lam_f * problem.objective + ca.dot(lam_g, problem.constraints)
+    return ca.Function("exact", [problem.z, problem.p, lam_f, lam_g],
+                       [ca.triu(ca.hessian(lagrangian, problem.z)[0])]).expand()
+
+
+def assert_same(a, b):
+    assert a.sparsity().is_subset(b.sparsity()) or b.sparsity().is_subset(a.sparsity())
+    A, B = a.full(), b.full()
+    np.testing.assert_allclose(A, B, rtol=0, atol=1e-12 * np.abs(B).max())
+
+
+def test_equals_the_convexified_hessian_of_the_whole_nlp():
+    problem = p01_problem()
+    z, lam = point(problem, 1)
+    by_intervals, whole = interval_hessian(problem), convexified_hessian(problem)
+    for sigma in (1.0, 0.0):
+        a, b = by_intervals(z, problem.p_value, sigma, lam), whole(z, problem.p_value, sigma, lam)
+        assert a.sparsity() == b.sparsity()
+        assert_same(a, b)
+
+
+@pytest.mark.parametrize("make, config", [
+    (p01_problem, {}),
+    (feet_problem, {"preset": "biomac", "effort_on": "activations", "effort_exponent": 3.0}),
+])
+def test_without_convexification_it_is_casadis_exact_hessian(make, config):
+    # the biomac preset frees T and fixes V; effort on activations, exponent 3, no 1/V^e: every branch
+    problem = make(**config)
+    z, lam = point(problem, 2)
+    a = interval_hessian(problem, convexify=False)(z, problem.p_value, 0.8, lam)
+    b = exact_hessian(problem)(z, problem.p_value, 0.8, lam)
+    assert_same(a, b)
+    assert np.abs(b.full()[-2, -1]) > 0          # the T·V entry of the periodicity rows is there
+
+
+def test_compiled_and_virtual_machine_give_the_same_numbers(monkeypatch):
+    problem = p01_problem()
+    z, lam = point(problem, 3)
+    compiled = interval_hessian(problem)(z, problem.p_value, 1.0, lam).full()
+    monkeypatch.setenv("IMUGAIT_COMPILE", "0")
+    vm = interval_hessian(problem)(z, problem.p_value, 1.0, lam).full()
+    np.testing.assert_allclose(compiled, vm, rtol=1e-14, atol=1e-14 * np.abs(vm).max())
+
+
+def test_eliminated_velocities_keep_the_whole_nlp_construction():
+    problem = p01_problem(eliminate_velocities=True)
+    assert not applies(problem)
+    assert ipopt_options(problem)["hess_lag"].name() == "hess_lag_convexified"
+    assert "jac_g" not in ipopt_options(problem)
+    options = ipopt_options(p01_problem())
+    assert options["hess_lag"].name() == "hess_lag_intervals"
+    assert options["jac_g"].name() == "jac_g_intervals"
+    assert options["grad_f"].name() == "grad_f_intervals"
+
+
+@pytest.mark.parametrize("make, config", [
+    (p01_problem, {}),
+    (feet_problem, {"preset": "biomac"}),
+])
+def test_the_constraints_and_their_jacobian_are_casadis(make, config):
+    problem = make(**config)
+    z, _ = point(problem, 4)
+    whole = ca.Function("whole", [problem.z, problem.p],
+                        [problem.constraints, ca.jacobian(problem.constraints, problem.z)]).expand()
+    g, J = interval_jacobian(problem)(z, problem.p_value)
+    g_ref, J_ref = whole(z, problem.p_value)
+    np.testing.assert_allclose(g.full(), g_ref.full(), rtol=0, atol=1e-12 * np.abs(g_ref.full()).max())
+    assert_same(J, J_ref)
+
+
+@pytest.mark.parametrize("make, config", [
+    (p01_problem, {}),
+    (feet_problem, {"preset": "biomac", "effort_on": "activations", "effort_exponent": 3.0}),
+])
+def test_the_intervals_shares_sum_to_the_objective_and_its_gradient(make, config):
+    problem = make(**config)
+    z, _ = point(problem, 5)
+    whole = ca.Function("whole", [problem.z, problem.p],
+                        [problem.objective, ca.gradient(problem.objective, problem.z)]).expand()
+    f, grad = interval_gradient(problem)(z, problem.p_value)
+    f_ref, grad_ref = whole(z, problem.p_value)
+    assert float(f) == pytest.approx(float(f_ref), rel=1e-12)
+    np.testing.assert_allclose(grad.full().ravel(), grad_ref.full().ravel(), rtol=0,
+                               atol=1e-12 * np.abs(grad_ref.full()).max())
