@@ -129,6 +129,8 @@ def ipopt_options(problem: CollocationProblem, callback=None) -> dict:
         out["jac_g"], out["grad_f"] = interval_jacobian(problem), interval_gradient(problem)
     if c.hessian == "convexified":
         out["hess_lag"] = interval_hessian(problem) if by_intervals else convexified_hessian(problem)
+    elif c.hessian == "exact" and by_intervals:   # else CasADi differentiates the whole NLP
+        out["hess_lag"] = interval_hessian(problem, convexify=False)
     return out
 
 

@@ -99,6 +99,10 @@ def test_eliminated_velocities_keep_the_whole_nlp_construction():
     assert options["hess_lag"].name() == "hess_lag_intervals"
     assert options["jac_g"].name() == "jac_g_intervals"
     assert options["grad_f"].name() == "grad_f_intervals"
+    exact, default = ipopt_options(p01_problem(hessian="exact"))["hess_lag"], p01_problem()
+    z, lam = point(default, 6)
+    assert_same(exact(z, default.p_value, 1.0, lam), exact_hessian(default)(z, default.p_value, 1.0, lam))
+    assert "hess_lag" not in ipopt_options(p01_problem(hessian="limited-memory"))
 
 
 @pytest.mark.parametrize("make, config", [
