@@ -34,6 +34,12 @@ def feet_problem(**config):
     return build_problem(model, target, SolveConfig(nodes=N, **config))
 
 
+# P01 with the default preset, and the feet-only target with the biomac preset (T free, V fixed),
+# effort on activations with exponent 3 and no 1/V^e: every branch of the interval functions
+PROBLEMS = [(p01_problem, {}),
+            (feet_problem, {"preset": "biomac", "effort_on": "activations", "effort_exponent": 3.0})]
+
+
 def point(problem, seed):
     """A walking cycle (perturbed) and random multipliers of every row, T and V off their guesses."""
     rng = np.random.default_rng(seed)
@@ -67,12 +73,8 @@ def test_equals_the_convexified_hessian_of_the_whole_nlp():
         assert_same(a, b)
 
 
-@pytest.mark.parametrize("make, config", [
-    (p01_problem, {}),
-    (feet_problem, {"preset": "biomac", "effort_on": "activations", "effort_exponent": 3.0}),
-])
+@pytest.mark.parametrize("make, config", PROBLEMS, ids=["p01-default", "feet-biomac"])
 def test_without_convexification_it_is_casadis_exact_hessian(make, config):
-    # the biomac preset frees T and fixes V; effort on activations, exponent 3, no 1/V^e: every branch
     problem = make(**config)
     z, lam = point(problem, 2)
     a = interval_hessian(problem, convexify=False)(z, problem.p_value, 0.8, lam)
@@ -105,10 +107,7 @@ def test_eliminated_velocities_keep_the_whole_nlp_construction():
     assert "hess_lag" not in ipopt_options(p01_problem(hessian="limited-memory"))
 
 
-@pytest.mark.parametrize("make, config", [
-    (p01_problem, {}),
-    (feet_problem, {"preset": "biomac"}),
-])
+@pytest.mark.parametrize("make, config", PROBLEMS, ids=["p01-default", "feet-biomac"])
 def test_the_constraints_and_their_jacobian_are_casadis(make, config):
     problem = make(**config)
     z, _ = point(problem, 4)
@@ -120,10 +119,7 @@ def test_the_constraints_and_their_jacobian_are_casadis(make, config):
     assert_same(J, J_ref)
 
 
-@pytest.mark.parametrize("make, config", [
-    (p01_problem, {}),
-    (feet_problem, {"preset": "biomac", "effort_on": "activations", "effort_exponent": 3.0}),
-])
+@pytest.mark.parametrize("make, config", PROBLEMS, ids=["p01-default", "feet-biomac"])
 def test_the_intervals_shares_sum_to_the_objective_and_its_gradient(make, config):
     problem = make(**config)
     z, _ = point(problem, 5)
