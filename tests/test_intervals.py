@@ -107,26 +107,25 @@ def test_eliminated_velocities_keep_the_whole_nlp_construction():
     assert "hess_lag" not in ipopt_options(p01_problem(hessian="limited-memory"))
 
 
+def whole_nlp(problem, z, value, derivative):
+    """(value, its derivative in z) of an expression of the whole NLP, by CasADi, at z."""
+    return ca.Function("whole", [problem.z, problem.p], [value, derivative(value, problem.z)]).expand()(
+        z, problem.p_value)
+
+
 @pytest.mark.parametrize("make, config", PROBLEMS, ids=["p01-default", "feet-biomac"])
 def test_the_constraints_and_their_jacobian_are_casadis(make, config):
     problem = make(**config)
     z, _ = point(problem, 4)
-    whole = ca.Function("whole", [problem.z, problem.p],
-                        [problem.constraints, ca.jacobian(problem.constraints, problem.z)]).expand()
-    g, J = interval_jacobian(problem)(z, problem.p_value)
-    g_ref, J_ref = whole(z, problem.p_value)
-    np.testing.assert_allclose(g.full(), g_ref.full(), rtol=0, atol=1e-12 * np.abs(g_ref.full()).max())
-    assert_same(J, J_ref)
+    ours = interval_jacobian(problem)(z, problem.p_value)
+    for a, b in zip(ours, whole_nlp(problem, z, problem.constraints, ca.jacobian), strict=True):
+        assert_same(a, b)
 
 
 @pytest.mark.parametrize("make, config", PROBLEMS, ids=["p01-default", "feet-biomac"])
 def test_the_intervals_shares_sum_to_the_objective_and_its_gradient(make, config):
     problem = make(**config)
     z, _ = point(problem, 5)
-    whole = ca.Function("whole", [problem.z, problem.p],
-                        [problem.objective, ca.gradient(problem.objective, problem.z)]).expand()
-    f, grad = interval_gradient(problem)(z, problem.p_value)
-    f_ref, grad_ref = whole(z, problem.p_value)
-    assert float(f) == pytest.approx(float(f_ref), rel=1e-12)
-    np.testing.assert_allclose(grad.full().ravel(), grad_ref.full().ravel(), rtol=0,
-                               atol=1e-12 * np.abs(grad_ref.full()).max())
+    ours = interval_gradient(problem)(z, problem.p_value)
+    for a, b in zip(ours, whole_nlp(problem, z, problem.objective, ca.gradient), strict=True):
+        assert_same(a, b)
