@@ -20,18 +20,20 @@ class Symbols:
     u: ca.SX
 
 
-def residual(x, xdot, u, p: Parameters):
-    """f(x, ẋ, u): the 66 rows of spec §3 as one SX column."""
+def residual(x, xdot, u, p: Parameters, f_see=None):
+    """f(x, ẋ, u): the 66 rows of spec §3 as one SX column. `f_see` replaces the tendon forces
+    F_SEE(s, θ) where they enter (the moments and the contraction rows), for derivatives in them."""
     q, qd, qdd = x[0:NQ], x[NQ:2 * NQ], xdot[NQ:2 * NQ]
     s, sdot, a, adot = x[18:34], xdot[18:34], x[34:50], xdot[34:50]
     theta, thetad = q[3:9], qd[3:9]
     kin = positions(q, p)
-    f_see = muscles.see_force(s, theta, p)
+    if f_see is None:
+        f_see = muscles.see_force(s, theta, p)
     tau = muscles.joint_moments(theta, thetad, f_see, p)
     return ca.vertcat(
         qd - xdot[0:NQ],                                           # rows 0–8
         multibody.equations_of_motion(q, qd, qdd, tau, x, kin, p),  # rows 9–17
-        muscles.contraction_residual(s, sdot, a, theta, p),        # rows 18–33
+        muscles.contraction_residual(s, sdot, a, theta, p, f_see),  # rows 18–33
         muscles.activation_residual(a, adot, u, p),                # rows 34–49
         contact.contact_residuals(x, xdot, kin, q, qd, p),         # rows 50–65
     )

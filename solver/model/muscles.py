@@ -17,12 +17,15 @@ def mtu_length(theta, p: Parameters):
     return _column(p.muscle_array("L0")) - ca.mtimes(ca.DM(p.moment_arms()), theta)
 
 
+def tendon_elongation(s, theta, p: Parameters):
+    """δs = L_m − s·L_CEopt − L_slack (m): the series elastic element's elongation."""
+    return mtu_length(theta, p) - s * _column(p.muscle_array("Lceopt")) - _column(p.muscle_array("SEEslack"))
+
+
 def see_force(s, theta, p: Parameters):
     """F_SEE in Fmax units; elongation δs in metres, quadratic only for δs > 0."""
-    lceopt = _column(p.muscle_array("Lceopt"))
-    slack = _column(p.muscle_array("SEEslack"))
     k_see = _column([m.kSEE for m in p.muscles])
-    ds = mtu_length(theta, p) - s * lceopt - slack
+    ds = tendon_elongation(s, theta, p)
     return 0.01 * ds + ca.if_else(ds > 0, k_see * ds**2, 0)
 
 
@@ -45,9 +48,10 @@ def ce_force(s, sdot, a, p: Parameters):
     return a * f_l * f_v + 0.001 * sdot
 
 
-def contraction_residual(s, sdot, a, theta, p: Parameters):
-    """Rows 18–33: F_SEE − F_CE − F_PEE."""
-    return see_force(s, theta, p) - ce_force(s, sdot, a, p) - pee_force(s, p)
+def contraction_residual(s, sdot, a, theta, p: Parameters, f_see=None):
+    """Rows 18–33: F_SEE − F_CE − F_PEE (`f_see` given: that in place of F_SEE(s, θ))."""
+    f_see = see_force(s, theta, p) if f_see is None else f_see
+    return f_see - ce_force(s, sdot, a, p) - pee_force(s, p)
 
 
 def activation_residual(a, adot, u, p: Parameters):
