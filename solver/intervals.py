@@ -11,7 +11,7 @@ difference of the regularisation). The periodicity rows are linear except for V�
 Hessian of L_k and the 66 × 166 Jacobian of g_k are small SX functions, differentiated once (well
 under a second, against some 12 s for the Hessian and 6 s for the Jacobian of the whole NLP at
 N = 100) and mapped over the N intervals; a constant 0/1 matrix sums their blocks into the NLP's
-sparsity. The contact laws' curvature is convexified exactly as in solver.hessian, row by row.
+sparsity. The contact laws' and the tendons' curvature is convexified exactly as in solver.hessian.
 
 The interval functions are compiled to C once and cached (solver.codegen; ``gcc -O1``, a few
 seconds): at N = 100 a Hessian then takes about 5 ms instead of 23–28 ms in CasADi's virtual
@@ -28,9 +28,11 @@ import numpy as np
 
 from . import goals
 from .codegen import compiled
+from .hessian import tendon_rank_one
 from .model.contact import slip_arguments
 from .model.functions import subject_imu, subject_residual
 from .model.layout import CONTACT0, FORWARD_STATES, NC, NU, NX
+from .model.parameters import scaled_parameters
 from .model.sensors import sensor_geometry
 
 NV = NX + NU
@@ -89,7 +91,8 @@ def interval_dynamics(problem) -> ca.Function:
 def interval_lagrangian(problem, convexify: bool = True) -> ca.Function:
     """(w, mean_k, sd_k, subject, geometry, lam_f, lam_k) → (L_k, d_k, weights): L_k as above; with
     `convexify` the normal law's rows enter with min(λ, 0) and the friction rows not at all, and d_k
-    holds their 8 slip arguments with the weights of their rank-one terms (solver.hessian explains both)."""
+    holds their 8 slip arguments and the 16 tendon elongations with the weights of their rank-one
+    terms (solver.hessian explains all three)."""
     params = problem.model.parameters
     ins = _local_symbols(problem)
     w, subject = ins[0], ins[3]
@@ -115,6 +118,11 @@ def interval_lagrangian(problem, convexify: bool = True) -> ca.Function:
                     sign * lam_row * params.lambda_x / (d**2 + params.lambda_x) ** 1.5, 0))  # λ·(±g''(d))
     else:
         lam_used = lam
+    if convexify and problem.config.convexify_tendons:
+        _, _, x1, u1, xdot, _, _ = _unscaled(problem, w)
+        ds, weight = tendon_rank_one(x1, xdot, u1, scaled_parameters(subject[0], subject[1]), lam, np.arange(NX),
+                                     problem.g_scale[:NX])
+        slips, weight_rank_one = ca.vertcat(slips, ds), ca.vertcat(weight_rank_one, weight)
     L = lam_f * interval_objective(problem)(*ins) + ca.dot(lam_used, g)
     return ca.Function("interval_lagrangian", [*ins, lam_f, lam], [L, slips, weight_rank_one],
                        ["w", "mean", "sd", "subject", "geometry", "lam_f", "lam"], ["L", "slips", "weights"])

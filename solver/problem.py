@@ -166,6 +166,7 @@ class CollocationProblem:
     measured_sd: np.ndarray | None = None     # (N, n_signals) effective SD used
     symbols: Nodes | None = None            # the node values in physical units (for solver.hessian)
     dynamics_rows: np.ndarray | None = None  # which of the 66 model rows are NLP rows at each node
+    subject: ca.MX | None = None            # the NLP parameters [height, mass], when the dynamics take them
 
     @property
     def n_variables(self) -> int:
@@ -266,7 +267,7 @@ def transcribe(model: Gait2dc, config: SolveConfig, duration_s: float, speed_m_s
         lbz[-1], ubz[-1] = config.speed_min_m_s, config.speed_max_m_s
     return CollocationProblem(model=model, config=config, nodes=N, z=z, objective=objective, constraints=g,
                               terms=terms, lbz=lbz, ubz=ubz, z_scale=z_scale, g_scale=g_scale,
-                              symbols=nodes, dynamics_rows=rows, **problem_fields)
+                              symbols=nodes, dynamics_rows=rows, subject=subject, **problem_fields)
 
 
 def effort_and_regularisation(nodes: Nodes, config: SolveConfig) -> list[Term]:

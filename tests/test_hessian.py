@@ -1,5 +1,6 @@
 """The convexified Lagrangian Hessian (solver.hessian): the split of the contact laws' curvature
-against finite differences, exactness everywhere else, and positive semidefiniteness of what it keeps."""
+against finite differences, the tendons' curvature against an independent NumPy evaluation,
+exactness everywhere else, and positive semidefiniteness of what it keeps."""
 
 from importlib.resources import files
 
@@ -12,6 +13,7 @@ from solver.guess import shipped_guess
 from solver.hessian import contact_law_rows, convexified_hessian
 from solver.model import Gait2dc
 from solver.model.contact import friction_residual, normal_residual, slip_arguments
+from solver.model.functions import residual
 from solver.problem import build_problem
 from solver.trials import read_trial
 
@@ -78,6 +80,38 @@ def full(H):
     return H + np.triu(H, 1).T
 
 
+def tendon_correction(problem, z, lam):
+    """What solver.hessian adds to the exact Hessian for the tendons, from the parameters in NumPy:
+    Σ −2k·min(λ_net, 0)·∇δs∇δsᵀ over nodes and muscles with δs > 0, where δs = L0 − Dθ − s·L_CEopt −
+    L_slack and λ_net = Σ_r λ_r/g_scale_r ∂f_r/∂F_SEE (central differences in F_SEE: f is linear in it)."""
+    p = problem.model.parameters
+    states, controls, T, _ = problem.unpack(z * problem.z_scale)
+    N, n = problem.nodes, z.size
+    D, lopt, slack = p.moment_arms(), p.muscle_array("Lceopt"), p.muscle_array("SEEslack")
+    k_see = np.array([m.kSEE for m in p.muscles])
+    sym = [ca.SX.sym(name, size) for name, size in (("x", 66), ("xdot", 66), ("u", 16), ("F", 16))]
+    f = ca.Function("f", sym, [residual(*sym[:3], p, f_see=sym[3])])
+    out = np.zeros((n, n))
+    for k in range(1, N + 1):
+        x, u = states[k], controls[k]
+        xdot = (states[k] - states[k - 1]) / (T / N)
+        theta, s = x[3:9], x[18:34]
+        ds = p.muscle_array("L0") - D @ theta - s * lopt - slack
+        F = 0.01 * ds + np.where(ds > 0, k_see * ds**2, 0.0)
+        lam_k = lam[(k - 1) * 66:k * 66] / problem.g_scale[(k - 1) * 66:k * 66]
+        for m in np.flatnonzero(ds > 0):
+            e = np.zeros(16)
+            e[m] = 1e-3
+            df = (np.asarray(f(x, xdot, u, F + e)).ravel() - np.asarray(f(x, xdot, u, F - e)).ravel()) / 2e-3
+            lam_net = lam_k @ df
+            if lam_net < 0:
+                grad = np.zeros(n)
+                grad[k * 82 + 3:k * 82 + 9] = -D[m] * problem.z_scale[k * 82 + 3:k * 82 + 9]
+                grad[k * 82 + 18 + m] = -lopt[m] * problem.z_scale[k * 82 + 18 + m]
+                out -= 2 * k_see[m] * lam_net * np.outer(grad, grad)
+    return out
+
+
 def test_every_other_row_and_the_objective_keep_their_exact_curvature(small_problem):
     problem, z, exact, convexified = small_problem
     normal, friction = contact_law_rows(problem)
@@ -87,8 +121,22 @@ def test_every_other_row_and_the_objective_keep_their_exact_curvature(small_prob
     lam_other[normal] = 0.0
     for multipliers in (lam_other, np.where(np.isin(np.arange(lam.size), normal), -np.abs(lam), lam)):
         a = full(convexified(z, problem.p_value, 1.0, multipliers))
-        b = full(exact(z, problem.p_value, 1.0, multipliers))
-        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
+        correction = tendon_correction(problem, z, multipliers)
+        assert np.abs(correction).max() > 1e-3 * np.abs(a).max()   # some tendon is stretched with λ_net < 0
+        b = full(exact(z, problem.p_value, 1.0, multipliers)) + correction
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * np.abs(b).max())
+
+
+def test_the_tendons_contribute_only_positive_semidefinite_curvature(small_problem):
+    problem, z, exact, convexified = small_problem
+    rows = np.concatenate([np.arange(k * 66 + 9, k * 66 + 34) for k in range(problem.nodes)])  # moments, contraction
+    lam = np.zeros(problem.constraints.shape[0])
+    lam[rows] = 50 * np.random.default_rng(7).normal(size=rows.size)
+    tendon_exact = full(exact(z, problem.p_value, 0.0, lam)) - full(exact(z, problem.p_value, 0.0, 0 * lam))
+    kept = full(convexified(z, problem.p_value, 0.0, lam))
+    dropped = tendon_correction(problem, z, lam)
+    assert np.linalg.eigvalsh(dropped).max() > 0                  # a negative tendon curvature was there
+    np.testing.assert_allclose(kept, tendon_exact + dropped, rtol=0, atol=1e-10 * np.abs(kept).max())
 
 
 def test_the_contact_laws_contribute_only_positive_semidefinite_curvature(small_problem):

@@ -63,14 +63,25 @@ def assert_same(a, b):
     np.testing.assert_allclose(A, B, rtol=0, atol=1e-12 * np.abs(B).max())
 
 
-def test_equals_the_convexified_hessian_of_the_whole_nlp():
-    problem = p01_problem()
+@pytest.mark.parametrize("tendons", [True, False], ids=["contacts-and-tendons", "contacts-only"])
+def test_equals_the_convexified_hessian_of_the_whole_nlp(tendons):
+    problem = p01_problem(convexify_tendons=tendons)
     z, lam = point(problem, 1)
     by_intervals, whole = interval_hessian(problem), convexified_hessian(problem)
     for sigma in (1.0, 0.0):
         a, b = by_intervals(z, problem.p_value, sigma, lam), whole(z, problem.p_value, sigma, lam)
         assert a.sparsity() == b.sparsity()
         assert_same(a, b)
+
+
+def test_the_tendon_terms_change_the_hessian_and_can_be_switched_off():
+    with_tendons, without = p01_problem(), p01_problem(convexify_tendons=False)
+    z, lam = point(with_tendons, 3)
+    a = interval_hessian(with_tendons)(z, with_tendons.p_value, 1.0, lam).full()
+    b = interval_hessian(without)(z, without.p_value, 1.0, lam).full()
+    difference = a - b
+    assert np.abs(difference).max() > 1e-3 * np.abs(b).max()
+    assert np.linalg.eigvalsh(difference + np.triu(difference, 1).T).min() >= -1e-9 * np.abs(difference).max()
 
 
 @pytest.mark.parametrize("make, config", PROBLEMS, ids=["p01-default", "feet-biomac"])
