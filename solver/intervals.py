@@ -97,7 +97,7 @@ def interval_lagrangian(problem, convexify: bool = True) -> ca.Function:
     ins = _local_symbols(problem)
     w, subject = ins[0], ins[3]
     lam_f, lam = ca.SX.sym("lam_f"), ca.SX.sym("lam", NX)
-    _, _, x1, _, xdot, _, _ = _unscaled(problem, w)
+    _, _, x1, u1, xdot, _, _ = _unscaled(problem, w)
     g = interval_dynamics(problem)(w, subject)[0]
     normal = [CONTACT0 + 4 * c + 1 for c in range(NC)]
     friction = [CONTACT0 + 4 * c for c in range(NC)]
@@ -119,7 +119,6 @@ def interval_lagrangian(problem, convexify: bool = True) -> ca.Function:
     else:
         lam_used = lam
     if convexify and problem.config.convexify_tendons:
-        _, _, x1, u1, xdot, _, _ = _unscaled(problem, w)
         ds, weight = tendon_rank_one(x1, xdot, u1, scaled_parameters(subject[0], subject[1]), lam, np.arange(NX),
                                      problem.g_scale[:NX])
         slips, weight_rank_one = ca.vertcat(slips, ds), ca.vertcat(weight_rank_one, weight)
