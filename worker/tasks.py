@@ -35,11 +35,24 @@ class _Deadline(JobReporter):
         self.deadline = time.monotonic() + 0.95 * get_settings().task_soft_time_limit_s
         self.timed_out = False
 
+    def expired(self) -> bool:
+        return time.monotonic() > self.deadline
+
     def should_stop(self) -> bool:
-        if time.monotonic() > self.deadline:
+        if self.expired():
             self.timed_out = True
             return True
         return super().should_stop()
+
+    def stop_reason(self) -> tuple[str, str] | None:
+        """(status, reason) when the solver stopped early, read after it returned. The clock decides
+        before the cancel flag: the soft time limit can interrupt the progress callback itself, which
+        the solver takes as a request to stop, before this reporter has seen its deadline pass."""
+        if self.timed_out or self.expired():
+            return "failed", "time limit exceeded"
+        if JobReporter.should_stop(self):
+            return "cancelled", "cancelled by user while solving"
+        return None
 
 
 def _pid_alive(pid: int | None) -> bool:
@@ -149,16 +162,17 @@ def _solve_and_store(job_id: uuid.UUID, claimed: dict) -> None:
         finish_job(job_id, "failed", "time limit exceeded")
         return
     except Exception as exc:
+        if reporter.expired():   # the limit interrupted a callback, and the solver re-raised it as its own error
+            finish_job(job_id, "failed", "time limit exceeded")
+            return
         log.exception("job %s: solve failed", job_id)
         finish_job(job_id, "failed", f"{type(exc).__name__}: {exc}"[:2000])
         return
     if reporter.has_progress:
         reporter.flush()
-    if reporter.timed_out:
-        finish_job(job_id, "failed", "time limit exceeded")
-        return
-    if reporter.should_stop():
-        finish_job(job_id, "cancelled", "cancelled by user while solving")
+    stopped = reporter.stop_reason()
+    if stopped:
+        finish_job(job_id, *stopped)
         return
     store_result(job_id, solution.to_dict(), runner.figures(solution))
 
@@ -199,12 +213,16 @@ def solve_start(self, job_id: str, start_index: int) -> dict:
                                     should_stop=reporter.should_stop, start_index=start_index)
         data = runner.json_safe(solution.to_dict())
         conv = data.get("convergence") or {}
-        values.update(status="cancelled" if reporter.should_stop() else "succeeded", solution=data,
+        stopped = reporter.stop_reason()
+        values.update(status=stopped[0] if stopped else "succeeded", solution=data,
                       success=bool(conv.get("success")), objective=conv.get("objective"),
                       iterations=conv.get("iterations"))
+        if stopped and stopped[0] == "failed":
+            values["error"] = stopped[1]
     except Exception as exc:
         log.exception("job %s start %d failed", job_id, start_index)
-        values.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:2000])
+        reason = "time limit exceeded" if reporter.expired() else f"{type(exc).__name__}: {exc}"[:2000]
+        values.update(status="failed", error=reason)
     with session_scope() as s:
         s.execute(update(JobStart).where(JobStart.job_id == jid, JobStart.start_index == start_index)
                   .values(**values))

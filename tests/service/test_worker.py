@@ -176,3 +176,21 @@ def test_solve_processes_run_at_low_priority(own_session):
     assert nice == 17
     if before != "None":  # a kernel with autogroups
         assert int(after) == (17 if own_session else int(before))
+
+
+def test_a_deadline_passed_while_the_solver_was_stopping_is_a_time_limit():
+    """The soft time limit can interrupt the progress callback itself: the solver then stops as if
+    asked to, before the reporter has seen its deadline. The job must fail with the time limit as
+    its reason, not count as cancelled by the user (CI saw this with a cold compile cache)."""
+    import time
+
+    from worker.tasks import _Deadline
+
+    reporter = _Deadline(uuid.uuid4(), interval_s=3600.0)
+    reporter._last_check = time.monotonic()   # no database round trip for the cancel flag
+    assert reporter.stop_reason() is None
+    reporter._cancel = True
+    assert reporter.stop_reason() == ("cancelled", "cancelled by user while solving")
+    reporter.deadline = time.monotonic() - 1.0   # passed, never seen by should_stop()
+    assert not reporter.timed_out
+    assert reporter.stop_reason() == ("failed", "time limit exceeded")
