@@ -124,19 +124,17 @@ def whole_nlp(problem, z, value, derivative):
         z, problem.p_value)
 
 
-@pytest.mark.parametrize("make, config", PROBLEMS, ids=["p01-default", "feet-biomac"])
-def test_the_constraints_and_their_jacobian_are_casadis(make, config):
-    problem = make(**config)
-    z, _ = point(problem, 4)
-    ours = interval_jacobian(problem)(z, problem.p_value)
-    for a, b in zip(ours, whole_nlp(problem, z, problem.constraints, ca.jacobian), strict=True):
-        assert_same(a, b)
+# (interval function, the whole NLP's expression it replaces, CasADi's derivative of that, seed)
+DERIVATIVES = [(interval_jacobian, "constraints", ca.jacobian, 4), (interval_gradient, "objective", ca.gradient, 5)]
 
 
+@pytest.mark.parametrize("ours, expression, derivative, seed", DERIVATIVES,
+                         ids=["constraints-and-jacobian", "objective-and-gradient"])
 @pytest.mark.parametrize("make, config", PROBLEMS, ids=["p01-default", "feet-biomac"])
-def test_the_intervals_shares_sum_to_the_objective_and_its_gradient(make, config):
+def test_the_interval_functions_are_casadis_whole_nlp_derivatives(make, config, ours, expression, derivative, seed):
+    """The constraints and their Jacobian, and the intervals' objective shares summed and their gradient."""
     problem = make(**config)
-    z, _ = point(problem, 5)
-    ours = interval_gradient(problem)(z, problem.p_value)
-    for a, b in zip(ours, whole_nlp(problem, z, problem.objective, ca.gradient), strict=True):
+    z, _ = point(problem, seed)
+    reference = whole_nlp(problem, z, getattr(problem, expression), derivative)
+    for a, b in zip(ours(problem)(z, problem.p_value), reference, strict=True):
         assert_same(a, b)
