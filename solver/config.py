@@ -70,6 +70,11 @@ class SolveConfig(BaseModel):
     mumps_pivtol: float = Field(1e-6, ge=0, le=1, description="MUMPS pivot tolerance (IPOPT's default). "
                                 "0 avoids the ~3,500 delayed pivots of each KKT factorisation (40 % less time "
                                 "each) but made the running round trip need 914 instead of 294 iterations")
+    jacobian_regularisation: float = Field(
+        1e-6, ge=0, description="δ_c = value·μ^0.25 on the constraint block of every KKT matrix (IPOPT "
+        "perturb_always_cd, jacobian_regularization_value); 0: only after iterative refinement fails, IPOPT's "
+        "default, which refactorised on 102 of the feet-only trip's 164 iterations and raised MUMPS's pivot "
+        "tolerance to 0.03 for the rest of the solve (benchmarks/README.md)")
     mu_strategy: Literal["adaptive", "monotone"] = "adaptive"
     mu_centrality: Literal["none", "log", "reciprocal", "cubed-reciprocal"] = Field(
         "reciprocal", description="IPOPT quality_function_centrality of the adaptive μ oracle: 'reciprocal' "

@@ -120,6 +120,9 @@ def ipopt_options(problem: CollocationProblem, callback=None) -> dict:
     }
     if c.linear_solver == "mumps":
         opts["mumps_pivtol"] = c.mumps_pivtol
+    if c.jacobian_regularisation > 0:   # always, not only once a solve's refinement has failed
+        opts["perturb_always_cd"] = "yes"
+        opts["jacobian_regularization_value"] = c.jacobian_regularisation
     opts.update(c.ipopt_options)
     out = {"ipopt": opts, "print_time": False, "expand": True}
     if callback is not None:
