@@ -201,6 +201,13 @@ def node_variables(config: SolveConfig) -> np.ndarray:
     return np.arange(NV)
 
 
+# The periodicity rows weigh ten times their nominal scale. With unit coefficients beside the
+# backward-Euler rows' 1/(h·nominal) of 20–100, the position rows were nearly dependent on the
+# kinematic rows summed over the cycle (the smallest eigenvalues of J·Jᵀ 1·10⁻⁵, against 2·10⁻⁴
+# so), and MUMPS's solves failed iterative refinement (benchmarks/README.md, session 9).
+PERIODIC_ROW_GAIN = 10.0
+
+
 def transcribe(model: Gait2dc, config: SolveConfig, duration_s: float, speed_m_s: float | None,
                terms_of: Callable[[Nodes], list[Term]], *, subject: ca.MX | None = None,
                **problem_fields) -> CollocationProblem:
@@ -244,7 +251,8 @@ def transcribe(model: Gait2dc, config: SolveConfig, duration_s: float, speed_m_s
     if config.scaling != "none":
         row = np.ones(NX)
         row[0:NQ] = nominal_states()[NQ:2 * NQ]      # q̇ − dq/dt, in velocity units
-        g_scale = np.concatenate([np.tile(row[rows], N), nominal_states()[periodic_rows], nominal_controls()])
+        g_scale = np.concatenate([np.tile(row[rows], N), nominal_states()[periodic_rows] / PERIODIC_ROW_GAIN,
+                                  nominal_controls() / PERIODIC_ROW_GAIN])
         g = g / ca.DM(g_scale)
     nodes = Nodes(X=X, U=U, T=T, V=V, Xdot=Xdot, N=N)
     terms = terms_of(nodes)

@@ -228,3 +228,43 @@ def test_every_scaling_is_the_same_nlp(p01, solved):
     plain = build_problem(model, p01, problem.config.model_copy(update={"mu_centrality": "none"}))
     assert ipopt_options(plain)["ipopt"]["quality_function_centrality"] == "none"
     assert plain.cache_key != problem.cache_key
+    # the constraint block's regularisation is on in every KKT matrix by default; 0 leaves IPOPT's own rule
+    assert ipopt_options(problem)["ipopt"]["perturb_always_cd"] == "yes"
+    assert ipopt_options(problem)["ipopt"]["jacobian_regularization_value"] == problem.config.jacobian_regularisation
+    when_needed = build_problem(model, p01, problem.config.model_copy(update={"jacobian_regularisation": 0.0}))
+    assert "perturb_always_cd" not in ipopt_options(when_needed)["ipopt"]
+    assert when_needed.cache_key != problem.cache_key
+
+
+def smallest_eigenvalue_of_jjt(problem, z) -> float:
+    """λ_min(J·Jᵀ) of the scaled constraints over the free variables, by shift-invert on a sparse LU."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as sla
+
+    from solver.intervals import interval_jacobian
+
+    Js = sp.csc_matrix(interval_jacobian(problem)(z / problem.z_scale, problem.p_value)[1].tocsc())
+    Js = Js[:, np.flatnonzero(problem.ubz - problem.lbz > 1e-12)]
+    JJ = (Js @ Js.T).tocsc()
+    lu = sla.splu(JJ)
+    inverse = sla.LinearOperator(JJ.shape, matvec=lu.solve, dtype=float)
+    return float(1.0 / np.max(np.abs(sla.eigs(inverse, k=1, which="LM")[0])))
+
+
+def test_the_periodicity_rows_are_not_nearly_dependent_on_the_dynamics(solved, p01, monkeypatch):
+    """At unit gain and N = 100 the periodicity rows (unit coefficients) and the backward-Euler rows
+    summed over the cycle were nearly dependent, and MUMPS's solves failed iterative refinement;
+    PERIODIC_ROW_GAIN lifts J·Jᵀ's smallest eigenvalue at a gait, and the rows stay the same constraints."""
+    import solver.problem as problem_module
+
+    model, _, traj = solved
+    traj = traj.resampled(100)   # the dependence grows with 1/h: at N = 30 the gain changes little
+    problem = build_problem(model, p01, SolveConfig(nodes=100))
+    z = problem.pack(traj.states, traj.controls, traj.duration_s, traj.speed_m_s)
+    gain, n_periodic = problem_module.PERIODIC_ROW_GAIN, 66 + 16
+    with_gain = smallest_eigenvalue_of_jjt(problem, z)
+    monkeypatch.setattr(problem_module, "PERIODIC_ROW_GAIN", 1.0)
+    unit = build_problem(model, p01, problem.config)
+    np.testing.assert_array_equal(unit.g_scale[:-n_periodic], problem.g_scale[:-n_periodic])
+    np.testing.assert_allclose(unit.g_scale[-n_periodic:], gain * problem.g_scale[-n_periodic:], rtol=1e-12)
+    assert with_gain > 5 * smallest_eigenvalue_of_jjt(unit, z)
