@@ -1,9 +1,9 @@
 """The product's main job at full size: P01 walking, N = 100, the paper's preset, from the shipped guess.
 
-Measured (session 5, an Intel Xeon): converged in 195 iterations (25 s alone on one core), objective
-11.354183, the lowest found by any setting (162–324 iterations from five starts perturbed by 1e-4,
-all at 11.354183; the iteration count of one path is chaotic, hence the wide bound). The accuracy
-bounds below hold for this optimum and the previous default's (11.35495) with a margin, so a change
+Measured (session 9, an Intel Xeon): converged in 158 iterations (9.6 s alone on one core), objective
+11.354003 (152–228 iterations from five starts perturbed by 1e-4, all at 11.354183; the best found by
+any setting is 11.353685; the iteration count of one path is chaotic, hence the wide bound). The
+accuracy bounds below hold for these optima and session 4's (11.35495) with a margin, so a change
 that makes the result worse fails; the paper's Table 1 column and where these solutions stand
 against it are in benchmarks/README.md.
 """
@@ -31,7 +31,7 @@ def test_p01_walking_full_size():
     c = sol.convergence
     assert c.success, c.status
     assert c.iterations < 450
-    assert c.objective < 11.37  # the best optimum found by any setting is 11.354183
+    assert c.objective < 11.37  # the best optimum found by any setting is 11.353685
     assert set(c.terms) == {"track_acc", "track_gyro", "effort", "reg"}
     assert 1.0 < sol.speed_m_s < 1.35  # the measured speed is 1.29 m/s; the estimate comes out lower
     for side in ("right", "left"):
