@@ -1,9 +1,10 @@
-"""Where IPOPT's KKT matrix has the wrong inertia, along P01's path from the shipped walking guess.
+"""Where IPOPT's KKT matrix has the wrong inertia, along one trial's path (P01 by default).
 
-    python benchmarks/kkt_inertia.py [--iterations 60,90] [--nodes 100] [--set key=value ...]
+    python benchmarks/kkt_inertia.py [--case p01] [--iterations 60,90] [--nodes 100] [--set key=value ...]
 
-Solves P01 once (default preset, or with `--set` SolveConfig fields) and records every iterate. At
-each chosen iteration it rebuilds the matrix IPOPT factorises for the next step, with δ = 0:
+Solves the trial once from its start (benchmarks/solve.py's cases; default preset, or with `--set`
+SolveConfig fields) and records every iterate. At each chosen iteration it rebuilds the matrix
+IPOPT factorises for the next step, with δ = 0:
 [H + Σ, Jᵀ; J, 0] over the free variables (H the configured Hessian of the Lagrangian, Σ the
 barrier's curvature from μ and the bound multipliers), and prints
 - its excess negative eigenvalues (0: IPOPT could take δ = 0), beside the δ that IPOPT chose;
@@ -18,7 +19,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from importlib.resources import files
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -28,7 +28,7 @@ import scipy.linalg as sl  # noqa: E402
 import scipy.sparse as sp  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(__file__))
-from solve import parse_set  # noqa: E402
+from solve import cases, parse_set  # noqa: E402
 
 
 def record_path(problem, z0):
@@ -121,25 +121,22 @@ def describe(problem, free, vector, top: int = 6) -> str:
 
 def main() -> None:
     from solver import SolveConfig
-    from solver.guess import shipped_guess
     from solver.model import Gait2dc
     from solver.problem import build_problem
-    from solver.solve import adapt_guess
-    from solver.trials import read_trial
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--case", default="p01", choices=("p01", "running", "feet", "subject"),
+                    help="one of benchmarks/solve.py's trials, from its start")
     ap.add_argument("--iterations", default="60,90")
     ap.add_argument("--nodes", type=int, default=100)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a SolveConfig field")
     args = ap.parse_args()
-    target, _ = read_trial(str(files("solver.trials").joinpath("data/P01_normwalking.mat")))
+    target, guess = cases(args.nodes)[args.case]()
     config = SolveConfig(nodes=args.nodes, **parse_set(args.set))
     problem = build_problem(Gait2dc(target.subject.height_m, target.subject.mass_kg), target, config)
-    walking, height = shipped_guess("walking")
-    guess = adapt_guess(walking, height, target, args.nodes)
     z0 = problem.pack(guess.states, guess.controls, guess.duration_s, guess.speed_m_s)
     result, iterates, mu, delta = record_path(problem, z0)
-    print(f"P01, N = {args.nodes}: {result.iterations} iterations, objective {result.objective:.8g}; "
+    print(f"{args.case}, N = {args.nodes}: {result.iterations} iterations, objective {result.objective:.8g}; "
           f"IPOPT regularised {int(np.sum(delta > 0))} of them")
     for k in (int(i) for i in args.iterations.split(",")):
         if k + 1 >= len(iterates):
