@@ -203,8 +203,8 @@ def node_variables(config: SolveConfig) -> np.ndarray:
 
 # The periodicity rows weigh ten times their nominal scale. With unit coefficients beside the
 # backward-Euler rows' 1/(h·nominal) of 20–100, the position rows were nearly dependent on the
-# kinematic rows summed over the cycle (the smallest eigenvalues of J·Jᵀ 1·10⁻⁵, against 2·10⁻⁴
-# so), and MUMPS's solves failed iterative refinement (benchmarks/README.md, session 9).
+# kinematic rows summed over the cycle (J·Jᵀ's smallest eigenvalue 3·10⁻⁵ at a P01 gait, N = 100;
+# 3·10⁻⁴ with the gain), and MUMPS's solves failed iterative refinement (benchmarks/README.md).
 PERIODIC_ROW_GAIN = 10.0
 
 
