@@ -104,6 +104,8 @@ def main() -> None:
                     help="start repeat r from the guess perturbed by SIZE (solver.solve.perturbed, seed r): "
                          "the iteration count is chaotic in rounding-level changes, so settings are compared "
                          "on the median over such starts, not on one path")
+    ap.add_argument("--first-seed", type=int, default=0, metavar="R",
+                    help="with --jitter, the seeds are R, R+1, …: another set of starts")
     args = ap.parse_args()
     config = SolveConfig(nodes=args.nodes, **parse_set(args.set))
     print(f"N = {args.nodes}, configuration: {json.dumps(parse_set(args.set)) or 'default'}")
@@ -116,7 +118,7 @@ def main() -> None:
         build_s = time.perf_counter() - t0
         rows = []
         for r in range(args.repeats):
-            start = perturbed(guess, np.random.default_rng(r), args.jitter) if args.jitter else guess
+            start = perturbed(guess, np.random.default_rng(args.first_seed + r), args.jitter) if args.jitter else guess
             t0 = time.perf_counter()
             sol = solve(target, config, initial_guess=start)
             wall = time.perf_counter() - t0
