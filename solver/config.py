@@ -55,13 +55,18 @@ class SolveConfig(BaseModel):
     # solver
     hessian: Literal["convexified", "exact", "limited-memory"] = Field(
         "convexified", description="'convexified' (default): the exact Hessian of the Lagrangian except that the "
-        "contact laws' rows and the tendons keep only the positive semidefinite part of their curvature "
+        "contact laws' rows, the tendons and the activation rows keep only a positive semidefinite part of their "
+        "curvature "
         "(solver.hessian; same optimum, fewer iterations and a more repeatable optimum in benchmarks/README.md); "
         "'exact': IPOPT on "
         "CasADi's exact Hessian; 'limited-memory': IPOPT's L-BFGS")
     convexify_tendons: bool = Field(
         True, description="with hessian 'convexified', also keep the tendons' curvature only where its net multiplier "
         "makes it positive semidefinite (solver.hessian; false: the contact laws only, as before 2026-12-13)")
+    convexify_activations: bool = Field(
+        True, description="with hessian 'convexified', also make each muscle's (u, a) block of the activation "
+        "row's curvature plus the effort's PSD (solver.hessian; false: as before 2026-12-14). The running round "
+        "trip 12.0 instead of 15.5 s over ten perturbed starts, the other trials the same (benchmarks/README.md)")
     tol: float = Field(1e-4, gt=0, description="IPOPT tol (scaled NLP error)")
     constr_viol_tol: float = Field(1e-4, gt=0, description="IPOPT constr_viol_tol (max |constraint| at the end)")
     max_iter: int = Field(3000, ge=0, description="0: evaluate the terms at the initial guess, do not solve")

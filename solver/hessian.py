@@ -1,4 +1,4 @@
-"""A Hessian of the Lagrangian that keeps the contact laws' curvature positive semidefinite.
+"""A Hessian of the Lagrangian that keeps the contact laws', tendons' and activation rows' curvature PSD.
 
 The smoothed contact laws (gait2dc.md §7.1–7.2) are nearly non-smooth: near the corner of the
 normal law (F_y ≈ 0, y_c ≈ 0) and at the friction law's slip transition their curvature is of the
@@ -17,12 +17,21 @@ Here each of those rows contributes only a positive semidefinite part of its exa
   and s) with λ^net = ∂(λᵀg)/∂F_SEE; the term is kept where λ^net > 0. Where a slack or inactive
   muscle's fibre length is nearly free, this term's negative part was what left IPOPT's KKT matrix
   of wrong inertia on most iterations (benchmarks/README.md).
+- activations  row ȧ − (u − a)(c1·u + c2) has the curvature s·[[2, −1], [−1, 0]] in (u, a), s = −c1·λ_row:
+  indefinite by form (its determinant is −s²), and with the effort's own curvature on u (Eq. 11) it is
+  what left the running round trip's KKT matrix of wrong inertia on two thirds of its iterations (the
+  reduced Hessian's negative modes were 73–96 % excitations, the rest the same muscle's activation).
+  Per muscle and node, the 2 × 2 block of the row's curvature plus the effort's is made PSD: its
+  smaller eigenvalue, where negative, is added back along its eigenvector. Where the effort's curvature
+  dominates the correction is of order s²/(effort curvature), near zero.
 Every other row and the objective keep their exact Hessian. The KKT conditions, and so the
 optimum, are unchanged: only the Newton matrix differs, in rows where the exact one was indefinite.
-Measured (benchmarks/README.md, medians over five slightly perturbed starts): the contact laws' split
+Measured (benchmarks/README.md, medians over five or ten slightly perturbed starts): the contact laws' split
 took P01 from 265 to 240 iterations, at the same optimum from every start, and the running round trip
 from 297 to 227; the tendons' took the iterations that need a second factorisation from about half to
-a sixth of P01's, and the running round trip from 312 to 190 iterations, the feet-only one from 202 to 162.
+a sixth of P01's, and the running round trip from 312 to 190 iterations, the feet-only one from 202 to 162;
+the activations' took the running round trip from 15.5 to 12.0 s (ten starts, side by side) and left the
+others as they were.
 
 solver.intervals builds the same matrix interval by interval, in well under a second instead of
 some 12 s at N = 100, and is what IPOPT gets; this construction from the whole NLP remains for
@@ -64,6 +73,62 @@ def tendon_rank_one(x, xdot, u, params: Parameters, lam, rows: np.ndarray, g_sca
     ds = muscles.tendon_elongation(s, theta, params)
     k = ca.DM([m.kSEE for m in params.muscles])
     return ds, -2 * k * ca.if_else(ds > 0, 1, 0) * ca.fmin(lam_net, 0)   # −min(λ_net, 0)·F_SEE''(δs)
+
+
+def activation_fix(s, h_uu, h_aa, su, sa):
+    """(Δuu, Δaa, Δua), elementwise per muscle, in scaled variables: added to the Hessian's (u, a) entries
+    they make [[h_uu + 2s·su², −s·su·sa], [−s·su·sa, h_aa]] (the activation row's curvature plus the
+    objective's, scaled by su, sa) PSD by adding its smaller eigenvalue back along its eigenvector."""
+    b11, b22, b12 = h_uu + 2 * s * su**2, h_aa, -s * su * sa
+    lmin = (b11 + b22) / 2 - ca.sqrt(((b11 - b22) / 2) ** 2 + b12**2)
+    vx, vy = lmin - b22, b12                                 # (B − lmin·I)·(vx, vy) = 0
+    weight = ca.fmax(-lmin, 0) / ca.fmax(vx**2 + vy**2, 1e-300)
+    return weight * vx * vx, weight * vy * vy, weight * vx * vy
+
+
+def activation_terms(config, nodes: int, params: Parameters, u, a, speed, lam_act, lam_f, su, sa, row_scale):
+    """activation_fix for one node's 16 muscles: `u`, `a`, `speed` in physical units, `lam_act` the
+    multipliers of the node's scaled activation rows (scales `row_scale`), `su`, `sa` the variable scales."""
+    c1 = ca.DM(1 / params.muscle_array("Tact") - 1 / params.muscle_array("Tdeact"))
+    s = -c1 * lam_act / ca.DM(row_scale)      # the unscaled row's multiplier times −c1
+    e = config.effort_exponent
+    effort_on = u if config.effort_on == "excitations" else a
+    magnitude = 1 if e == 2 else ca.fmax(ca.fabs(effort_on), 1e-6) ** (e - 2)
+    curvature = lam_f * config.w_effort * e * (e - 1) * magnitude / (NM * nodes)   # ∂²/∂(u or a)² of Eq. 11
+    if config.effort_speed_weighting:
+        curvature = curvature / speed**e
+    su, sa = ca.DM(su), ca.DM(sa)
+    if config.effort_on == "excitations":
+        h_uu, h_aa = curvature * su**2, ca.DM.zeros(NM)
+    else:
+        h_uu, h_aa = ca.DM.zeros(NM), curvature * sa**2
+    return activation_fix(s, h_uu, h_aa, su, sa)
+
+
+def _activation_matrix(problem, lam_f: ca.MX, lam_g: ca.MX) -> ca.MX:
+    """The activation terms at nodes 1…N of the whole NLP, as a symmetric n × n matrix."""
+    rows, N, kept = problem.dynamics_rows, problem.nodes, problem.kept
+    act = np.array([int(np.flatnonzero(rows == 34 + m)[0]) for m in range(NM)])
+    u, a, speed = ca.SX.sym("u", NM), ca.SX.sym("a", NM), ca.SX.sym("V")
+    lam, sigma = ca.SX.sym("lam", NM), ca.SX.sym("lam_f")
+    scale = problem.z_scale[:len(kept)]
+    pos_u = np.array([int(np.flatnonzero(kept == NX + m)[0]) for m in range(NM)])
+    pos_a = np.array([int(np.flatnonzero(kept == 34 + m)[0]) for m in range(NM)])
+    node = ca.Function("activation_terms", [u, a, speed, lam, sigma], list(activation_terms(
+        problem.config, N, problem.model.parameters, u, a, speed, lam, sigma, scale[pos_u], scale[pos_a],
+        problem.g_scale[act])))
+    S = problem.symbols
+    lam_act = ca.reshape(lam_g[:rows.size * N], rows.size, N)[act.tolist(), :]
+    uu, aa, ua = node.map(N, "serial")(S.U[:, 1:], S.X[34:50, 1:], ca.repmat(S.V, 1, N), lam_act,
+                                       ca.repmat(lam_f, 1, N))
+    k = np.arange(1, N + 1)[None, :] * len(kept)
+    iu, ia = (k + pos_u[:, None]).ravel(order="F"), (k + pos_a[:, None]).ravel(order="F")
+    r = np.concatenate([iu, ia, iu, ia])
+    c = np.concatenate([iu, ia, ia, iu])
+    values = ca.vertcat(ca.vec(uu), ca.vec(aa), ca.vec(ua), ca.vec(ua))
+    order = np.argsort(c * problem.z.shape[0] + r, kind="stable")   # column-major, as CasADi stores
+    n = problem.z.shape[0]
+    return ca.MX(ca.Sparsity.triplet(n, n, r[order].tolist(), c[order].tolist()), values[order.tolist()])
 
 
 def _tendon_terms(problem, lam_g: ca.MX) -> tuple[ca.MX, ca.MX]:
@@ -110,5 +175,7 @@ def convexified_hessian(problem) -> ca.Function:
         ds, weight = _tendon_terms(problem, lam_g)
         J = ca.jacobian(ds, z)
         hess = hess + ca.mtimes(J.T, ca.mtimes(ca.diag(weight), J))
+    if problem.config.convexify_activations:
+        hess = hess + _activation_matrix(problem, lam_f, lam_g)
     return ca.Function("hess_lag_convexified", [z, problem.p, lam_f, lam_g], [ca.triu(hess)],
                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"]).expand()

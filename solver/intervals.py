@@ -11,7 +11,8 @@ difference of the regularisation). The periodicity rows are linear except for V�
 Hessian of L_k and the 66 × 166 Jacobian of g_k are small SX functions, differentiated once (well
 under a second, against some 12 s for the Hessian and 6 s for the Jacobian of the whole NLP at
 N = 100) and mapped over the N intervals; a constant 0/1 matrix sums their blocks into the NLP's
-sparsity. The contact laws' and the tendons' curvature is convexified exactly as in solver.hessian.
+sparsity. The contact laws', the tendons' and the activation rows' curvature is convexified exactly as in
+solver.hessian.
 
 The interval functions are compiled to C once and cached (solver.codegen; ``gcc -O1``, a few
 seconds): at N = 100 a Hessian then takes about 5 ms instead of 23–28 ms in CasADi's virtual
@@ -28,7 +29,7 @@ import numpy as np
 
 from . import goals
 from .codegen import compiled
-from .hessian import tendon_rank_one
+from .hessian import activation_terms, tendon_rank_one
 from .model.contact import slip_arguments
 from .model.functions import subject_imu, subject_residual
 from .model.layout import CONTACT0, FORWARD_STATES, NC, NU, NX
@@ -127,6 +128,19 @@ def interval_lagrangian(problem, convexify: bool = True) -> ca.Function:
                        ["w", "mean", "sd", "subject", "geometry", "lam_f", "lam"], ["L", "slips", "weights"])
 
 
+def _activation_block(problem, w, lam_f, lam) -> ca.SX:
+    """solver.hessian's activation terms of node k, placed in the interval's 166 × 166 Hessian."""
+    _, _, x1, u1, _, _, V = _unscaled(problem, w)
+    zs = problem.z_scale[:NV]
+    uu, aa, ua = activation_terms(problem.config, problem.nodes, problem.model.parameters, u1, x1[34:50], V,
+                                  lam[34:50], lam_f, zs[NX:], zs[34:50], problem.g_scale[34:50])
+    P = ca.SX(w.shape[0], w.shape[0])
+    for m in range(NU):
+        iu, ia = NV + NX + m, NV + 34 + m     # node k's excitation and activation of muscle m
+        P[iu, iu], P[ia, ia], P[iu, ia], P[ia, iu] = uu[m], aa[m], ua[m], ua[m]
+    return P
+
+
 def interval_hessian_function(problem, convexify: bool = True) -> ca.Function:
     """The upper triangle of ∇²_w L_k (plus Σ weight·∇d∇dᵀ of the kept friction terms), one interval."""
     lag = interval_lagrangian(problem, convexify)
@@ -137,6 +151,8 @@ def interval_hessian_function(problem, convexify: bool = True) -> ca.Function:
     if slips.numel():
         J = ca.jacobian(slips, w)
         H = H + ca.mtimes(J.T, ca.mtimes(ca.diag(weights), J))
+    if convexify and problem.config.convexify_activations:
+        H = H + _activation_block(problem, w, ins[5], ins[6])
     return ca.Function("interval_hessian", ins, [ca.cse(ca.triu(H))], lag.name_in(), ["H"])
 
 

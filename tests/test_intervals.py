@@ -63,9 +63,10 @@ def assert_same(a, b):
     np.testing.assert_allclose(A, B, rtol=0, atol=1e-12 * np.abs(B).max())
 
 
-@pytest.mark.parametrize("tendons", [True, False], ids=["contacts-and-tendons", "contacts-only"])
-def test_equals_the_convexified_hessian_of_the_whole_nlp(tendons):
-    problem = p01_problem(convexify_tendons=tendons)
+@pytest.mark.parametrize("tendons, activations", [(True, True), (True, False), (False, False)],
+                         ids=["contacts-tendons-activations", "contacts-and-tendons", "contacts-only"])
+def test_equals_the_convexified_hessian_of_the_whole_nlp(tendons, activations):
+    problem = p01_problem(convexify_tendons=tendons, convexify_activations=activations)
     z, lam = point(problem, 1)
     by_intervals, whole = interval_hessian(problem), convexified_hessian(problem)
     for sigma in (1.0, 0.0):
@@ -82,6 +83,71 @@ def test_the_tendon_terms_change_the_hessian_and_can_be_switched_off():
     difference = a - b
     assert np.abs(difference).max() > 1e-3 * np.abs(b).max()
     assert np.linalg.eigvalsh(difference + np.triu(difference, 1).T).min() >= -1e-9 * np.abs(difference).max()
+
+
+def activation_indices(problem):
+    """(node, muscle, NLP index of u, of a, of the activation row) at nodes 1…N."""
+    nv = len(problem.kept)
+    rows = problem.dynamics_rows.size
+    return [(k, m, k * nv + 66 + m, k * nv + 34 + m, (k - 1) * rows + 34 + m)
+            for k in range(1, problem.nodes + 1) for m in range(16)]
+
+
+def symmetric(H):
+    H = H.full()
+    return H + np.triu(H, 1).T
+
+
+@pytest.mark.parametrize("make, config", PROBLEMS, ids=["p01-default", "feet-biomac"])
+def test_the_activation_term_is_the_eigen_correction_of_each_block(make, config):
+    """Oracle: NumPy's eigendecomposition of each muscle's 2 × 2 (u, a) block, written out from the
+    activation row ȧ − (u − a)(c1·u + c2) and the effort term (Eq. 11), in scaled variables."""
+    on, off = make(**config), make(**config, convexify_activations=False)
+    z, lam = point(on, 4)
+    sigma = 0.7
+    difference = symmetric(interval_hessian(on)(z, on.p_value, sigma, lam)) - \
+        symmetric(interval_hessian(off)(z, off.p_value, sigma, lam))
+    c, params = on.config, on.model.parameters
+    zu = np.asarray(z).ravel() * on.z_scale
+    speed, e = zu[-1], c.effort_exponent
+    touched = np.zeros_like(difference, dtype=bool)
+    for _, m, iu, ia, row in activation_indices(on):
+        su, sa = on.z_scale[iu], on.z_scale[ia]
+        c1 = 1 / params.muscles[m].Tact - 1 / params.muscles[m].Tdeact
+        s = -c1 * lam[row] / on.g_scale[row]
+        value = zu[iu] if c.effort_on == "excitations" else zu[ia]
+        effort = sigma * c.w_effort * e * (e - 1) * abs(value) ** (e - 2) / (16 * on.nodes)
+        if c.effort_speed_weighting:
+            effort /= speed**e
+        h_uu, h_aa = (effort * su**2, 0.0) if c.effort_on == "excitations" else (0.0, effort * sa**2)
+        block = np.array([[h_uu + 2 * s * su**2, -s * su * sa], [-s * su * sa, h_aa]])
+        values, vectors = np.linalg.eigh(block)
+        expected = -min(values[0], 0.0) * np.outer(vectors[:, 0], vectors[:, 0])
+        got = difference[np.ix_([iu, ia], [iu, ia])]
+        np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12 * np.abs(block).max())
+        assert np.linalg.eigvalsh(block + got).min() >= -1e-9 * np.abs(block).max()
+        touched[np.ix_([iu, ia], [iu, ia])] = True
+    assert np.abs(difference[~touched]).max() == 0.0        # nothing else changes
+    assert np.abs(difference).max() > 0.0
+
+
+def test_the_activation_rows_curvature_is_psd_with_the_term():
+    """The (u, a) part of the Hessian of σ·f + λᵀg with only the activation rows' multipliers: indefinite
+    by form without the term, positive semidefinite with it (the effort is the only other curvature)."""
+    on, off = p01_problem(), p01_problem(convexify_activations=False)
+    z, lam = point(on, 1)
+    only = np.zeros_like(lam)
+    index = activation_indices(on)
+    rows = [r for *_, r in index]
+    only[rows] = lam[rows]
+    ua = [i for _, _, iu, ia, _ in index for i in (iu, ia)]
+    for problem, psd in ((on, True), (off, False)):
+        H = symmetric(interval_hessian(problem)(z, problem.p_value, 1.0, only))[np.ix_(ua, ua)]
+        smallest = np.linalg.eigvalsh(H).min()
+        if psd:
+            assert smallest >= -1e-9 * np.abs(H).max()
+        else:
+            assert smallest < -1e-3 * np.abs(H).max()
 
 
 @pytest.mark.parametrize("make, config", PROBLEMS, ids=["p01-default", "feet-biomac"])
