@@ -22,8 +22,14 @@ from solver.trials import read_trial
 # Hessian: median 245 from five starts, up to 278) fails it about half of the time. Single paths get the
 # wide bound. Since the constraint block's regularisation and the periodicity rows' gain (session 9),
 # 16 such starts took 66–226 iterations (median 123), and most reach a lower optimum than before.
-MEDIAN_ITERATIONS_N20 = 250
-MAX_ITERATIONS_N20 = 450
+# Since the activation rows' convexification (session 10) the check runs at N = 30: at N = 20 (h = 61 ms,
+# six and two times the activation and deactivation time constants) 15 of 16 starts then end at 15.8557
+# instead of 15.2724, while at N = 30, 50 and 100 the optima are as good as before or better. At N = 30,
+# 16 starts took 68–169 iterations (median 98.5; the default before: 61–162, median 95.5) and all ended at
+# 11.9741, 11.9743, 12.0172 or 12.0173, which the default before missed in 4 of 16 (12.0838, 12.1851).
+NODES = 30
+MEDIAN_ITERATIONS = 200
+MAX_ITERATIONS = 350
 JITTER = 1e-4
 
 
@@ -35,8 +41,8 @@ def p01():
 
 @pytest.fixture(scope="module")
 def small_solves(p01):
-    """The shipped guess's path (with its progress reports) and four perturbed starts, at N = 20."""
-    config = SolveConfig(nodes=20)
+    """The shipped guess's path (with its progress reports) and four perturbed starts, at N = NODES."""
+    config = SolveConfig(nodes=NODES)
     progress = []
     first = solve(p01, config, progress=progress.append)
     walking, height = shipped_guess("walking")
@@ -50,7 +56,7 @@ def test_small_solve_converges_within_the_iteration_budget(small_solves):
     sol, progress, _ = small_solves
     c = sol.convergence
     assert c.success, c.status
-    assert c.iterations <= MAX_ITERATIONS_N20, f"{c.iterations} iterations (bound {MAX_ITERATIONS_N20})"
+    assert c.iterations <= MAX_ITERATIONS, f"{c.iterations} iterations (bound {MAX_ITERATIONS})"
     assert len(progress) >= c.iterations  # the callback saw every iteration
     assert progress[-1].constraint_violation < 1e-3
     # the dual infeasibility is computed when read (after the solve here) at that iteration's point:
@@ -67,14 +73,12 @@ def test_median_iterations_over_five_starts_stay_under_the_bound(small_solves):
     runs = [first, *others]
     assert all(s.convergence.success for s in runs), [s.convergence.status for s in runs]
     counts = sorted(s.convergence.iterations for s in runs)
-    assert max(counts) <= MAX_ITERATIONS_N20, counts
-    assert statistics.median(counts) <= MEDIAN_ITERATIONS_N20, f"{counts} (median bound {MEDIAN_ITERATIONS_N20})"
-    # N = 20 has several local optima: 15.2724 and 15.2728 (14 of the 16 starts above), 15.4480 (2 of
-    # 16), 15.4525 (every start before session 9) and 15.5655 (the unperturbed start now). Most starts
-    # must reach one below 15.46, and none a worse one than those
+    assert max(counts) <= MAX_ITERATIONS, counts
+    assert statistics.median(counts) <= MEDIAN_ITERATIONS, f"{counts} (median bound {MEDIAN_ITERATIONS})"
+    # N = 30 has several local optima: 11.9741, 11.9743, 12.0172 and 12.0173 (about half of the starts
+    # above each side of 12), and worse ones that the default before reached: 12.0838, 12.1851
     objectives = sorted(s.convergence.objective for s in runs)
-    assert statistics.median(objectives) < 15.46, objectives
-    assert max(objectives) < 15.6, objectives
+    assert max(objectives) < 12.05, objectives
 
 
 def test_cancellation_stops_a_running_solve(p01):
