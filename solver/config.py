@@ -66,7 +66,7 @@ class SolveConfig(BaseModel):
     convexify_activations: bool = Field(
         True, description="with hessian 'convexified', also make each muscle's (u, a) block of the activation "
         "row's curvature plus the effort's PSD (solver.hessian; false: as before 2026-12-14). The running round "
-        "trip 12.0 instead of 15.5 s over ten perturbed starts, the other trials the same (benchmarks/README.md)")
+        "trip 10.9 instead of 15.5 s over ten perturbed starts, the other trials the same (benchmarks/README.md)")
     tol: float = Field(1e-4, gt=0, description="IPOPT tol (scaled NLP error)")
     constr_viol_tol: float = Field(1e-4, gt=0, description="IPOPT constr_viol_tol (max |constraint| at the end)")
     max_iter: int = Field(3000, ge=0, description="0: evaluate the terms at the initial guess, do not solve")

@@ -30,7 +30,7 @@ Measured (benchmarks/README.md, medians over five or ten slightly perturbed star
 took P01 from 265 to 240 iterations, at the same optimum from every start, and the running round trip
 from 297 to 227; the tendons' took the iterations that need a second factorisation from about half to
 a sixth of P01's, and the running round trip from 312 to 190 iterations, the feet-only one from 202 to 162;
-the activations' took the running round trip from 15.5 to 12.0 s (ten starts, side by side) and left the
+the activations' took the running round trip from 15.5 to 10.9 s (medians of ten starts) and left the
 others as they were.
 
 solver.intervals builds the same matrix interval by interval, in well under a second instead of
