@@ -1,8 +1,8 @@
 """The product's main job at full size: P01 walking, N = 100, the paper's preset, from the shipped guess.
 
-Measured (session 9, an Intel Xeon): converged in 158 iterations (9.6 s alone on one core), objective
-11.354003 (152–228 iterations from five starts perturbed by 1e-4, all at 11.354183; the best found by
-any setting is 11.353685; the iteration count of one path is chaotic, hence the wide bound). The
+Measured (session 10, an Intel Xeon): converged in 134 iterations (7.3 s alone on one core), objective
+11.354183 (133–220 iterations from ten starts perturbed by 1e-4, at 11.353685–11.354183; the best found
+by any setting is 11.353685; the iteration count of one path is chaotic, hence the wide bound). The
 accuracy bounds below hold for these optima and session 4's (11.35495) with a margin, so a change
 that makes the result worse fails; the paper's Table 1 column and where these solutions stand
 against it are in benchmarks/README.md.
