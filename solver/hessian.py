@@ -24,6 +24,12 @@ Here each of those rows contributes only a positive semidefinite part of its exa
   Per muscle and node, the 2 × 2 block of the row's curvature plus the effort's is made PSD: its
   smaller eigenvalue, where negative, is added back along its eigenvector. Where the effort's curvature
   dominates the correction is of order s²/(effort curvature), near zero.
+- contractions (an option, `convexify_contractions`, not the default)  F_CE = a·f_L(s)·f_V(ṡ) + 0.001·ṡ
+  enters row 18+m bilinearly in a and (s, ṡ), ṡ = (s_k − s_{k−1})/h, so its curvature −λ·∇²F_CE over
+  (a_k, s_k, s_{k−1}) has a zero (a, a) entry and is indefinite wherever ∇(f_L·f_V) ≠ 0. Per muscle and
+  node that 3 × 3 block is replaced by its absolute value (the negative eigenvalues mirrored, eigenvalues
+  in closed form). Clamping them to zero instead (the block's PSD part) left flat directions and sent
+  half of the feet-only round trip's perturbed starts to an optimum 1.6 % higher.
 Every other row and the objective keep their exact Hessian. The KKT conditions, and so the
 optimum, are unchanged: only the Newton matrix differs, in rows where the exact one was indefinite.
 Measured (benchmarks/README.md, medians over five or ten slightly perturbed starts): the contact laws' split
@@ -105,6 +111,59 @@ def activation_terms(config, nodes: int, params: Parameters, u, a, speed, lam_ac
     return activation_fix(s, h_uu, h_aa, su, sa)
 
 
+def _eigenvector(B, lam):
+    """A unit eigenvector of the symmetric 3 × 3 SX B for its simple eigenvalue lam: the longest cross
+    product of two rows of B − lam·I."""
+    rows = [B[i, :].T - lam * ca.DM.eye(3)[:, i] for i in range(3)]
+    crosses = [ca.cross(rows[0], rows[1]), ca.cross(rows[0], rows[2]), ca.cross(rows[1], rows[2])]
+    norms = [ca.dot(c, c) for c in crosses]
+    v = ca.if_else(norms[0] >= ca.fmax(norms[1], norms[2]), crosses[0],
+                   ca.if_else(norms[1] >= norms[2], crosses[1], crosses[2]))
+    return v / ca.sqrt(ca.fmax(ca.fmax(norms[0], ca.fmax(norms[1], norms[2])), 1e-300))
+
+
+def negative_part_3x3(B):
+    """Σ over the negative eigenvalues λ of the symmetric 3 × 3 SX B of −λ·v·vᵀ (B plus it is PSD, B plus
+    twice it is |B|). Eigenvalues in closed form (the trigonometric solution of the characteristic
+    cubic); only eigenvectors of simple eigenvalues are used: with two negative ones the part is
+    top·v·vᵀ − B."""
+    b00, b11, b22, b01, b02, b12 = B[0, 0], B[1, 1], B[2, 2], B[0, 1], B[0, 2], B[1, 2]
+    q = (b00 + b11 + b22) / 3
+    p = ca.sqrt(((b00 - q) ** 2 + (b11 - q) ** 2 + (b22 - q) ** 2 + 2 * (b01**2 + b02**2 + b12**2)) / 6)
+    pinv = 1 / ca.fmax(p, 1e-300)
+    c00, c11, c22, c01, c02, c12 = ((b00 - q) * pinv, (b11 - q) * pinv, (b22 - q) * pinv,
+                                    b01 * pinv, b02 * pinv, b12 * pinv)
+    det = c00 * (c11 * c22 - c12**2) - c01 * (c01 * c22 - c12 * c02) + c02 * (c01 * c12 - c11 * c02)
+    phi = ca.acos(ca.fmin(ca.fmax(det / 2, -1), 1)) / 3
+    top, low = q + 2 * p * ca.cos(phi), q + 2 * p * ca.cos(phi + 2 * np.pi / 3)
+    mid = 3 * q - top - low
+    v_low, v_top = _eigenvector(B, low), _eigenvector(B, top)
+    one = -ca.fmin(low, 0) * ca.mtimes(v_low, v_low.T)
+    two = ca.fmax(top, 0) * ca.mtimes(v_top, v_top.T) - B
+    return ca.if_else(mid >= 0, one, two)
+
+
+def contraction_terms(params: Parameters, nodes: int, sa, ss) -> ca.Function:
+    """(a_k, s_k, s_{k−1}, T, λ) → (aa, ss, pp, as, ap, sp), 16 each: the entries, in scaled variables (scales
+    `sa`, `ss`), that make each muscle's 3 × 3 block of −λ·∇²(a·f_L(s)·f_V(ṡ)) over (a_k, s_k, s_{k−1}) its
+    absolute value. λ is the multiplier of the unscaled contraction row, ṡ = (s_k − s_{k−1})/(T/N)."""
+    za, zs, zp = ca.SX.sym("za", NM), ca.SX.sym("zs", NM), ca.SX.sym("zp", NM)
+    T, lam = ca.SX.sym("T"), ca.SX.sym("lam", NM)
+    sa, ss = ca.DM(sa), ca.DM(ss)
+    s, sp = zs * ss, zp * ss
+    ce = muscles.ce_force(s, (s - sp) / (T / nodes), za * sa, params)
+    out = [[] for _ in range(6)]
+    for m in range(NM):
+        B = ca.hessian(-lam[m] * ce[m], ca.vertcat(za[m], zs[m], zp[m]))[0]
+        fix = 2 * negative_part_3x3(B)
+        for j, (r, c) in enumerate(((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))):
+            out[j].append(fix[r, c])
+    scaled = ca.Function("contraction_terms_scaled", [za, zs, zp, T, lam], [ca.vertcat(*o) for o in out])
+    a, s_k, s_prev = ca.SX.sym("a", NM), ca.SX.sym("s", NM), ca.SX.sym("s_prev", NM)
+    return ca.Function("contraction_terms", [a, s_k, s_prev, T, lam], scaled(a / sa, s_k / ss, s_prev / ss, T, lam),
+                       ["a", "s", "s_prev", "T", "lam"], ["aa", "ss", "pp", "as", "ap", "sp"])
+
+
 def _activation_matrix(problem, lam_f: ca.MX, lam_g: ca.MX) -> ca.MX:
     """The activation terms at nodes 1…N of the whole NLP, as a symmetric n × n matrix."""
     rows, N, kept = problem.dynamics_rows, problem.nodes, problem.kept
@@ -129,6 +188,36 @@ def _activation_matrix(problem, lam_f: ca.MX, lam_g: ca.MX) -> ca.MX:
     order = np.argsort(c * problem.z.shape[0] + r, kind="stable")   # column-major, as CasADi stores
     n = problem.z.shape[0]
     return ca.MX(ca.Sparsity.triplet(n, n, r[order].tolist(), c[order].tolist()), values[order.tolist()])
+
+
+def _contraction_matrix(problem, lam_g: ca.MX) -> ca.MX:
+    """The contraction terms at nodes 1…N of the whole NLP, as a symmetric n × n matrix."""
+    rows, N, kept = problem.dynamics_rows, problem.nodes, problem.kept
+    ce_rows = np.array([int(np.flatnonzero(rows == 18 + m)[0]) for m in range(NM)])
+    scale = problem.z_scale[:len(kept)]
+    pos_a = np.array([int(np.flatnonzero(kept == 34 + m)[0]) for m in range(NM)])
+    pos_s = np.array([int(np.flatnonzero(kept == 18 + m)[0]) for m in range(NM)])
+    node = contraction_terms(problem.model.parameters, N, scale[pos_a], scale[pos_s])
+    S = problem.symbols
+    lam = ca.reshape(lam_g[:rows.size * N], rows.size, N)[ce_rows.tolist(), :] / ca.DM(problem.g_scale[ce_rows])
+    entries = node.map(N, "serial")(S.X[34:50, 1:], S.X[18:34, 1:], S.X[18:34, :N], ca.repmat(S.T, 1, N), lam)
+    k = np.arange(1, N + 1)[None, :] * len(kept)
+    ia, i_s, ip = ((k + pos_a[:, None]).ravel(order="F"), (k + pos_s[:, None]).ravel(order="F"),
+                   (k - len(kept) + pos_s[:, None]).ravel(order="F"))
+    n = problem.z.shape[0]
+
+    def matrix(pairs, parts):   # entries at (row, col) and their mirrors (col, row) off the diagonal
+        r = np.concatenate([p[0] for p in pairs] + [p[1] for p in pairs if p[0] is not p[1]])
+        c = np.concatenate([p[1] for p in pairs] + [p[0] for p in pairs if p[0] is not p[1]])
+        values = ca.vertcat(*[ca.vec(e) for e in parts],
+                            *[ca.vec(e) for p, e in zip(pairs, parts, strict=True) if p[0] is not p[1]])
+        order = np.argsort(c * n + r, kind="stable")   # column-major, as CasADi stores
+        return ca.MX(ca.Sparsity.triplet(n, n, r[order].tolist(), c[order].tolist()), values[order.tolist()])
+
+    aa, ss, pp, as_, ap, sp = entries
+    # node k's s_{k−1} entry falls on node k−1's s_k entry: two matrices, so that neither holds a duplicate
+    return (matrix(((ia, ia), (i_s, i_s), (ia, i_s), (ia, ip), (i_s, ip)), (aa, ss, as_, ap, sp))
+            + matrix(((ip, ip),), (pp,)))
 
 
 def _tendon_terms(problem, lam_g: ca.MX) -> tuple[ca.MX, ca.MX]:
@@ -177,5 +266,7 @@ def convexified_hessian(problem) -> ca.Function:
         hess = hess + ca.mtimes(J.T, ca.mtimes(ca.diag(weight), J))
     if problem.config.convexify_activations:
         hess = hess + _activation_matrix(problem, lam_f, lam_g)
+    if problem.config.convexify_contractions:
+        hess = hess + _contraction_matrix(problem, lam_g)
     return ca.Function("hess_lag_convexified", [z, problem.p, lam_f, lam_g], [ca.triu(hess)],
                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"]).expand()

@@ -11,8 +11,8 @@ difference of the regularisation). The periodicity rows are linear except for V�
 Hessian of L_k and the 66 × 166 Jacobian of g_k are small SX functions, differentiated once (well
 under a second, against some 12 s for the Hessian and 6 s for the Jacobian of the whole NLP at
 N = 100) and mapped over the N intervals; a constant 0/1 matrix sums their blocks into the NLP's
-sparsity. The contact laws', the tendons' and the activation rows' curvature is convexified exactly as in
-solver.hessian.
+sparsity. The contact laws', the tendons', the activation rows' (and, as an option, the contraction rows')
+curvature is convexified exactly as in solver.hessian.
 
 The interval functions are compiled to C once and cached (solver.codegen; ``gcc -O1``, a few
 seconds): at N = 100 a Hessian then takes about 5 ms instead of 23–28 ms in CasADi's virtual
@@ -29,7 +29,7 @@ import numpy as np
 
 from . import goals
 from .codegen import compiled
-from .hessian import activation_terms, tendon_rank_one
+from .hessian import activation_terms, contraction_terms, tendon_rank_one
 from .model.contact import slip_arguments
 from .model.functions import subject_imu, subject_residual
 from .model.layout import CONTACT0, FORWARD_STATES, NC, NU, NX
@@ -141,6 +141,21 @@ def _activation_block(problem, w, lam_f, lam) -> ca.SX:
     return P
 
 
+def _contraction_block(problem, w, lam) -> ca.SX:
+    """solver.hessian's contraction terms of node k, placed in the interval's 166 × 166 Hessian."""
+    x0, _, x1, _, _, T, _ = _unscaled(problem, w)
+    zs = problem.z_scale[:NV]
+    terms = contraction_terms(problem.model.parameters, problem.nodes, zs[34:50], zs[18:34])
+    aa, ss, pp, as_, ap, sp = terms(x1[34:50], x1[18:34], x0[18:34], T, lam[18:34] / ca.DM(problem.g_scale[18:34]))
+    P = ca.SX(w.shape[0], w.shape[0])
+    for m in range(NU):
+        ia, i_s, ip = NV + 34 + m, NV + 18 + m, 18 + m   # node k's activation and CE length, node k−1's CE length
+        P[ia, ia], P[i_s, i_s], P[ip, ip] = aa[m], ss[m], pp[m]
+        P[ia, i_s], P[i_s, ia], P[ia, ip], P[ip, ia] = as_[m], as_[m], ap[m], ap[m]
+        P[i_s, ip], P[ip, i_s] = sp[m], sp[m]
+    return P
+
+
 def interval_hessian_function(problem, convexify: bool = True) -> ca.Function:
     """The upper triangle of ∇²_w L_k (plus Σ weight·∇d∇dᵀ of the kept friction terms), one interval."""
     lag = interval_lagrangian(problem, convexify)
@@ -153,6 +168,8 @@ def interval_hessian_function(problem, convexify: bool = True) -> ca.Function:
         H = H + ca.mtimes(J.T, ca.mtimes(ca.diag(weights), J))
     if convexify and problem.config.convexify_activations:
         H = H + _activation_block(problem, w, ins[5], ins[6])
+    if convexify and problem.config.convexify_contractions:
+        H = H + _contraction_block(problem, w, ins[6])
     return ca.Function("interval_hessian", ins, [ca.cse(ca.triu(H))], lag.name_in(), ["H"])
 
 

@@ -63,10 +63,12 @@ def assert_same(a, b):
     np.testing.assert_allclose(A, B, rtol=0, atol=1e-12 * np.abs(B).max())
 
 
-@pytest.mark.parametrize("tendons, activations", [(True, True), (True, False), (False, False)],
-                         ids=["contacts-tendons-activations", "contacts-and-tendons", "contacts-only"])
-def test_equals_the_convexified_hessian_of_the_whole_nlp(tendons, activations):
-    problem = p01_problem(convexify_tendons=tendons, convexify_activations=activations)
+@pytest.mark.parametrize("tendons, activations, contractions",
+                         [(True, True, True), (True, True, False), (True, False, False), (False, False, False)],
+                         ids=["all", "contacts-tendons-activations", "contacts-and-tendons", "contacts-only"])
+def test_equals_the_convexified_hessian_of_the_whole_nlp(tendons, activations, contractions):
+    problem = p01_problem(convexify_tendons=tendons, convexify_activations=activations,
+                          convexify_contractions=contractions)
     z, lam = point(problem, 1)
     by_intervals, whole = interval_hessian(problem), convexified_hessian(problem)
     for sigma in (1.0, 0.0):
@@ -148,6 +150,64 @@ def test_the_activation_rows_curvature_is_psd_with_the_term():
             assert smallest >= -1e-9 * np.abs(H).max()
         else:
             assert smallest < -1e-3 * np.abs(H).max()
+
+
+def ce_force(a, s, sdot, muscle):
+    """F_CE without its linear viscous term, gait2dc.md §5, for the oracle below."""
+    f_l = np.exp(-(((s - 1) / muscle.Width) ** 2))
+    c3 = muscle.Vmax * muscle.Arel * (muscle.Gmax - 1) / (muscle.Arel + 1)
+    f_v = (muscle.Vmax + sdot) / (muscle.Vmax - sdot / muscle.Arel) if sdot < 0 else \
+        (muscle.Gmax * sdot + c3) / (sdot + c3)
+    return a * f_l * f_v
+
+
+def ce_block(coefficient, a, s, s_prev, h, muscle, scales, step=1e-4):
+    """coefficient·∇²F_CE over the scaled (a_k, s_k, s_{k−1}), by central differences; None where the
+    stencil would cross ṡ = 0 (f_V's branch point)."""
+    x0 = np.array([a, s, s_prev]) / scales
+    if abs(s - s_prev) / h < 4 * step * scales[1] / h + 1e-12:
+        return None
+
+    def f(x):
+        a_, s_, p_ = x * scales
+        return ce_force(a_, s_, (s_ - p_) / h, muscle)
+
+    H = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            ei, ej = np.eye(3)[i] * step, np.eye(3)[j] * step
+            H[i, j] = (f(x0 + ei + ej) - f(x0 + ei - ej) - f(x0 - ei + ej) + f(x0 - ei - ej)) / (4 * step**2)
+    return coefficient * H
+
+
+@pytest.mark.parametrize("make, config", PROBLEMS, ids=["p01-default", "feet-biomac"])
+def test_the_contraction_term_is_each_blocks_absolute_value(make, config):
+    """Oracle: per muscle and node, the block B of the contraction row's −λ·∇²F_CE over (a_k, s_k, s_{k−1})
+    by finite differences of gait2dc.md §5's formula, and |B| − B from NumPy's eigendecomposition; summed
+    over the nodes (s_k is in node k's and node k+1's block) that is the whole change to the Hessian."""
+    on, off = make(**config, convexify_contractions=True), make(**config)
+    z, lam = point(on, 5)
+    difference = symmetric(interval_hessian(on)(z, on.p_value, 1.0, lam)) - \
+        symmetric(interval_hessian(off)(z, off.p_value, 1.0, lam))
+    nv, rows = len(on.kept), on.dynamics_rows.size
+    zu = np.asarray(z).ravel() * on.z_scale
+    h = zu[-2] / on.nodes
+    expected, checked = np.zeros_like(difference), np.zeros_like(difference, dtype=bool)
+    for k in range(1, on.nodes + 1):
+        for m, muscle in enumerate(on.model.parameters.muscles):
+            idx = [k * nv + 34 + m, k * nv + 18 + m, (k - 1) * nv + 18 + m]
+            row = (k - 1) * rows + 18 + m
+            B = ce_block(-lam[row] / on.g_scale[row], *zu[idx], h, muscle, on.z_scale[idx])
+            if B is None:
+                checked[np.ix_(idx, idx)] = False
+                continue
+            values, vectors = np.linalg.eigh((B + B.T) / 2)
+            expected[np.ix_(idx, idx)] += (vectors * np.abs(values)) @ vectors.T - (B + B.T) / 2
+            checked[np.ix_(idx, idx)] |= True
+    assert checked.sum() > 0.9 * np.count_nonzero(difference)     # few stencils cross ṡ = 0
+    scale = np.abs(difference).max()
+    np.testing.assert_allclose(difference[checked], expected[checked], rtol=0, atol=1e-5 * scale)
+    assert scale > 1e-3 * np.abs(symmetric(interval_hessian(off)(z, off.p_value, 1.0, lam))).max()
 
 
 @pytest.mark.parametrize("make, config", PROBLEMS, ids=["p01-default", "feet-biomac"])
