@@ -165,7 +165,7 @@ def ce_block(coefficient, a, s, s_prev, h, muscle, scales, step=1e-4):
     """coefficient·∇²F_CE over the scaled (a_k, s_k, s_{k−1}), by central differences; None where the
     stencil would cross ṡ = 0 (f_V's branch point)."""
     x0 = np.array([a, s, s_prev]) / scales
-    if abs(s - s_prev) / h < 4 * step * scales[1] / h + 1e-12:
+    if abs(s - s_prev) < 4 * step * scales[1]:     # the stencil moves s_k − s_{k−1} by up to 2·step·scale
         return None
 
     def f(x):
@@ -192,19 +192,21 @@ def test_the_contraction_term_is_each_blocks_absolute_value(make, config):
     nv, rows = len(on.kept), on.dynamics_rows.size
     zu = np.asarray(z).ravel() * on.z_scale
     h = zu[-2] / on.nodes
-    expected, checked = np.zeros_like(difference), np.zeros_like(difference, dtype=bool)
+    expected = np.zeros_like(difference)
+    touched, skipped = (np.zeros_like(difference, dtype=bool) for _ in range(2))
     for k in range(1, on.nodes + 1):
         for m, muscle in enumerate(on.model.parameters.muscles):
             idx = [k * nv + 34 + m, k * nv + 18 + m, (k - 1) * nv + 18 + m]
             row = (k - 1) * rows + 18 + m
             B = ce_block(-lam[row] / on.g_scale[row], *zu[idx], h, muscle, on.z_scale[idx])
             if B is None:
-                checked[np.ix_(idx, idx)] = False
+                skipped[np.ix_(idx, idx)] = True
                 continue
             values, vectors = np.linalg.eigh((B + B.T) / 2)
             expected[np.ix_(idx, idx)] += (vectors * np.abs(values)) @ vectors.T - (B + B.T) / 2
-            checked[np.ix_(idx, idx)] |= True
-    assert checked.sum() > 0.9 * np.count_nonzero(difference)     # few stencils cross ṡ = 0
+            touched[np.ix_(idx, idx)] = True
+    checked = ~skipped     # every entry but those of a skipped block, including all that no block touches
+    assert touched[checked].sum() > 0.9 * touched.sum()          # few stencils cross ṡ = 0
     scale = np.abs(difference).max()
     np.testing.assert_allclose(difference[checked], expected[checked], rtol=0, atol=1e-5 * scale)
     assert scale > 1e-3 * np.abs(symmetric(interval_hessian(off)(z, off.p_value, 1.0, lam))).max()
