@@ -182,11 +182,17 @@ def _activation_matrix(problem, lam_f: ca.MX, lam_g: ca.MX) -> ca.MX:
                                        ca.repmat(lam_f, 1, N))
     k = np.arange(1, N + 1)[None, :] * len(kept)
     iu, ia = (k + pos_u[:, None]).ravel(order="F"), (k + pos_a[:, None]).ravel(order="F")
-    r = np.concatenate([iu, ia, iu, ia])
-    c = np.concatenate([iu, ia, ia, iu])
-    values = ca.vertcat(ca.vec(uu), ca.vec(aa), ca.vec(ua), ca.vec(ua))
-    order = np.argsort(c * problem.z.shape[0] + r, kind="stable")   # column-major, as CasADi stores
-    n = problem.z.shape[0]
+    return _symmetric(problem.z.shape[0], ((iu, iu), (ia, ia), (iu, ia)), (uu, aa, ua))
+
+
+def _symmetric(n: int, pairs, parts) -> ca.MX:
+    """The n × n MX with the values `parts[i]` (matrices, read column-major) at the (rows, cols) index
+    arrays `pairs[i]`, mirrored where rows is not cols; no (row, col) may occur twice."""
+    off = [i for i, (r, c) in enumerate(pairs) if r is not c]
+    r = np.concatenate([p[0] for p in pairs] + [pairs[i][1] for i in off])
+    c = np.concatenate([p[1] for p in pairs] + [pairs[i][0] for i in off])
+    values = ca.vertcat(*[ca.vec(e) for e in parts], *[ca.vec(parts[i]) for i in off])
+    order = np.argsort(c * n + r, kind="stable")   # column-major, as CasADi stores
     return ca.MX(ca.Sparsity.triplet(n, n, r[order].tolist(), c[order].tolist()), values[order.tolist()])
 
 
@@ -204,20 +210,11 @@ def _contraction_matrix(problem, lam_g: ca.MX) -> ca.MX:
     k = np.arange(1, N + 1)[None, :] * len(kept)
     ia, i_s, ip = ((k + pos_a[:, None]).ravel(order="F"), (k + pos_s[:, None]).ravel(order="F"),
                    (k - len(kept) + pos_s[:, None]).ravel(order="F"))
-    n = problem.z.shape[0]
-
-    def matrix(pairs, parts):   # entries at (row, col) and their mirrors (col, row) off the diagonal
-        r = np.concatenate([p[0] for p in pairs] + [p[1] for p in pairs if p[0] is not p[1]])
-        c = np.concatenate([p[1] for p in pairs] + [p[0] for p in pairs if p[0] is not p[1]])
-        values = ca.vertcat(*[ca.vec(e) for e in parts],
-                            *[ca.vec(e) for p, e in zip(pairs, parts, strict=True) if p[0] is not p[1]])
-        order = np.argsort(c * n + r, kind="stable")   # column-major, as CasADi stores
-        return ca.MX(ca.Sparsity.triplet(n, n, r[order].tolist(), c[order].tolist()), values[order.tolist()])
-
     aa, ss, pp, as_, ap, sp = entries
     # node k's s_{k−1} entry falls on node k−1's s_k entry: two matrices, so that neither holds a duplicate
-    return (matrix(((ia, ia), (i_s, i_s), (ia, i_s), (ia, ip), (i_s, ip)), (aa, ss, as_, ap, sp))
-            + matrix(((ip, ip),), (pp,)))
+    n = problem.z.shape[0]
+    return (_symmetric(n, ((ia, ia), (i_s, i_s), (ia, i_s), (ia, ip), (i_s, ip)), (aa, ss, as_, ap, sp))
+            + _symmetric(n, ((ip, ip),), (pp,)))
 
 
 def _tendon_terms(problem, lam_g: ca.MX) -> tuple[ca.MX, ca.MX]:
