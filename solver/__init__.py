@@ -19,7 +19,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 from .config import SolveConfig  # noqa: E402
 from .ipopt import Progress  # noqa: E402
 from .solution import Solution  # noqa: E402
-from .solve import best_of, solve, solve_start  # noqa: E402
+from .solve import SolveStopped, best_of, solve, solve_start  # noqa: E402
 from .target import TrackingTarget  # noqa: E402
 
-__all__ = ["solve", "solve_start", "best_of", "SolveConfig", "Solution", "Progress", "TrackingTarget"]
+__all__ = ["solve", "solve_start", "best_of", "SolveStopped", "SolveConfig", "Solution", "Progress", "TrackingTarget"]

@@ -166,10 +166,15 @@ def best_of(solutions: list[Solution]) -> Solution:
     return best
 
 
+class SolveStopped(RuntimeError):
+    """`should_stop` asked to stop before the first start ran: there is no solution to return."""
+
+
 def solve(target: TrackingTarget, config: SolveConfig | None = None, *, initial_guess: Trajectory | None = None,
           progress: Callable[[Progress], None] | None = None,
           should_stop: Callable[[], bool] | None = None) -> Solution:
-    """Solve the IMU-tracking problem for one trial; multi-start keeps the best converged start."""
+    """Solve the IMU-tracking problem for one trial; multi-start keeps the best converged start.
+    Raises SolveStopped when `should_stop` is true before any start; a later stop returns the starts so far."""
     config = config or SolveConfig()
     solutions = []
     for k in range(config.starts):
@@ -177,7 +182,9 @@ def solve(target: TrackingTarget, config: SolveConfig | None = None, *, initial_
             break
         solutions.append(solve_start(target, config, k, initial_guess=initial_guess, progress=progress,
                                      should_stop=should_stop))
+    if not solutions:
+        raise SolveStopped("stopped on request before the first start")
     return best_of(solutions)
 
 
-__all__ = ["solve", "solve_start", "best_of", "initial_guesses", "adapt_guess", "state_bounds"]
+__all__ = ["solve", "solve_start", "best_of", "SolveStopped", "initial_guesses", "adapt_guess", "state_bounds"]

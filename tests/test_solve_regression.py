@@ -7,7 +7,7 @@ from importlib.resources import files
 import numpy as np
 import pytest
 
-from solver import SolveConfig, solve
+from solver import SolveConfig, SolveStopped, solve
 from solver.guess import shipped_guess
 from solver.solve import adapt_guess, perturbed
 from solver.trials import read_trial
@@ -91,3 +91,17 @@ def test_cancellation_stops_a_running_solve(p01):
     assert not sol.convergence.success
     assert sol.convergence.status == "User_Requested_Stop"
     assert sol.convergence.iterations <= 6
+
+
+def test_a_stop_before_the_first_start_is_an_error_of_its_own(p01):
+    # a cancel that reaches the job between its claim and the first start: no start ran, so there is
+    # no solution, which the caller must be able to tell apart from a failed solve
+    calls = []
+
+    def stop_at_once():
+        calls.append(1)
+        return True
+
+    with pytest.raises(SolveStopped, match="before the first start"):
+        solve(p01, SolveConfig(nodes=20, starts=3), should_stop=stop_at_once)
+    assert len(calls) == 1

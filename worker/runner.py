@@ -31,15 +31,19 @@ def solve_config(options: dict[str, Any]):
 
 def run_solve(target_json: str, options: dict[str, Any], *, progress: Callable, should_stop: Callable,
               start_index: int | None = None):
-    """Solve the whole job (all its starts), or only ``start_index`` of a multi-start."""
+    """Solve the whole job (all its starts), or only ``start_index`` of a multi-start; None when
+    ``should_stop`` stopped the job before its first start (a cancel that came during the claim)."""
     from solver.target import TrackingTarget
 
     target = TrackingTarget.model_validate_json(target_json)
     config = solve_config(options)
     if start_index is None:
-        from solver import solve
+        from solver import SolveStopped, solve
 
-        return solve(target, config, progress=progress, should_stop=should_stop)
+        try:
+            return solve(target, config, progress=progress, should_stop=should_stop)
+        except SolveStopped:
+            return None
     from solver import solve_start
 
     return solve_start(target, config, start_index, progress=progress, should_stop=should_stop)

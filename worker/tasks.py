@@ -171,8 +171,8 @@ def _solve_and_store(job_id: uuid.UUID, claimed: dict) -> None:
     if reporter.has_progress:
         reporter.flush()
     stopped = reporter.stop_reason()
-    if stopped:
-        finish_job(job_id, *stopped)
+    if stopped or solution is None:   # None: stopped before its first start, so the flag was set
+        finish_job(job_id, *(stopped or ("cancelled", "cancelled by user while solving")))
         return
     store_result(job_id, solution.to_dict(), runner.figures(solution))
 

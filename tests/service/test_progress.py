@@ -97,3 +97,23 @@ def test_cancel_request_reaches_a_running_job(settings_of, p01_bytes):
         assert reporter.should_stop()
         with session_scope() as s:
             s.execute(update(SolveJob).where(SolveJob.id == uuid.UUID(job["id"])).values(status="cancelled"))
+
+
+def test_a_cancel_between_claim_and_first_start_cancels_the_job(settings_of, p01_bytes):
+    """The worker has claimed the job (it is running) when the cancel comes: the job ends cancelled
+    with its reason, not failed (it used to fail with an IndexError from an empty list of starts)."""
+    from worker.tasks import _solve_and_store, claim
+
+    stack = settings_of
+    _, token = stack.account("prog")
+    with stack.client(token) as c:
+        trial = upload_p01(c, p01_bytes)
+        job = c.post(f"/api/v1/trials/{trial['id']}/solves", json={"nodes": 20}).json()
+        claimed = claim(uuid.UUID(job["id"]), "test-claim")
+        assert claimed is not None
+        r = c.post(f"/api/v1/jobs/{job['id']}/cancel").json()
+        assert r["status"] == "running" and r["cancel_requested"] is True
+        _solve_and_store(uuid.UUID(job["id"]), claimed)
+        done = c.get(f"/api/v1/jobs/{job['id']}").json()
+        assert done["status"] == "cancelled", done
+        assert done["error"] == "cancelled by user while solving" and done["result_id"] is None
