@@ -6,6 +6,7 @@ from __future__ import annotations
 import base64
 import json
 import re
+import time
 import uuid
 import zlib
 from pathlib import Path
@@ -291,7 +292,13 @@ def test_admin_page_refused_to_a_clinician_and_shown_to_an_admin(browser, other_
     failed.first.get_by_role("button", name="Retry").click()
     expect(apage).to_have_url(re.compile(r"/jobs/[0-9a-f-]{36}$"))
     apage.get_by_role("button", name="Cancel").click()
-    expect(apage.locator("#job[data-status=cancelled]")).to_have_count(1, timeout=60_000)
+    # Queued, it is cancelled at once; running, at the solver's first iteration after its build (a
+    # cold N=30 build takes seconds to a minute on a loaded 2-core host). Whatever ends it, say what.
+    expect(apage.locator("#job[data-terminal=yes]")).to_have_count(1, timeout=180_000)
+    job_id = apage.url.rsplit("/", 1)[-1]
+    with site.api(site.user("admin", "lab-a", admin=True)) as c:
+        record = c.get(f"/api/v1/jobs/{job_id}").json()
+    assert record["status"] == "cancelled", record
     expect(apage.locator("#job-error")).to_contain_text("Cancelled on request")
 
 
@@ -339,11 +346,11 @@ def test_without_scripts_the_forms_still_work(nojs_browser, site):
     page.get_by_role("button", name="Start the solve").click()
     expect(page).to_have_url(re.compile(r"/jobs/[0-9a-f-]{36}$"))
     page.get_by_role("button", name="Cancel").click()
-    for _ in range(120):  # no live stream without scripts: reload until the solve has stopped
-        if page.locator("#job").get_attribute("data-status") == "cancelled":
-            break
-        page.wait_for_timeout(500)
+    deadline = time.monotonic() + 180  # as in the admin test: a running solve stops after its build
+    while page.locator("#job").get_attribute("data-terminal") != "yes" and time.monotonic() < deadline:
+        page.wait_for_timeout(500)  # no live stream without scripts: reload until the solve has stopped
         page.reload()
+    assert page.locator("#job").get_attribute("data-status") == "cancelled", page.locator("#job").inner_text()
     expect(page.locator("#job-error")).to_contain_text("Cancelled on request")
     browser.shot("nojs-job-cancelled")
     page.get_by_role("button", name="Retry").click()
