@@ -68,11 +68,15 @@ class SolveConfig(BaseModel):
         "row's curvature plus the effort's PSD (solver.hessian; false: as before 2026-12-14). The running round "
         "trip 10.9 instead of 15.5 s over ten perturbed starts, the other trials the same (benchmarks/README.md)")
     convexify_contractions: bool = Field(
-        False, description="with hessian 'convexified', also replace each muscle's 3 × 3 block of the contraction "
+        True, description="with hessian 'convexified', also replace each muscle's 3 × 3 block of the contraction "
         "row's curvature in a·f_L(s)·f_V(ṡ), over (a_k, s_k, s_{k−1}), by its absolute value (negative eigenvalues "
-        "mirrored; solver.hessian). The round trips from their shipped starts in 152 instead of 193 (running) and "
-        "109 instead of 161 (feet) iterations at the same optima, but P01 in 215 instead of 134 and at another "
-        "optimum (+0.05 %, ankle angle ρ 0.94 instead of 0.98): not the default (benchmarks/README.md)")
+        "mirrored; solver.hessian), from iteration `contractions_from_iteration` on (false: as before 2026-12-17)")
+    contractions_from_iteration: int = Field(
+        10, ge=0, description="the IPOPT iteration from which the contraction term is in the Newton matrix. 0, "
+        "from the start: the round trips from their shipped starts in 152 instead of 193 (running) and 109 instead "
+        "of 161 (feet) iterations at the same optima, but P01 at another optimum (+0.05 %, ankle angle ρ 0.94 "
+        "instead of 0.98), decided in its first 5–10 iterations; 10: P01's optimum, and over ten perturbed starts "
+        "fewer iterations on every trial (benchmarks/README.md)")
     tol: float = Field(1e-4, gt=0, description="IPOPT tol (scaled NLP error)")
     constr_viol_tol: float = Field(1e-4, gt=0, description="IPOPT constr_viol_tol (max |constraint| at the end)")
     max_iter: int = Field(3000, ge=0, description="0: evaluate the terms at the initial guess, do not solve")

@@ -24,12 +24,15 @@ Here each of those rows contributes only a positive semidefinite part of its exa
   Per muscle and node, the 2 × 2 block of the row's curvature plus the effort's is made PSD: its
   smaller eigenvalue, where negative, is added back along its eigenvector. Where the effort's curvature
   dominates the correction is of order s²/(effort curvature), near zero.
-- contractions (an option, `convexify_contractions`, not the default)  F_CE = a·f_L(s)·f_V(ṡ) + 0.001·ṡ
+- contractions (`convexify_contractions`; from IPOPT iteration `contractions_from_iteration` on, solver.ipopt)
+  F_CE = a·f_L(s)·f_V(ṡ) + 0.001·ṡ
   enters row 18+m bilinearly in a and (s, ṡ), ṡ = (s_k − s_{k−1})/h, so its curvature −λ·∇²F_CE over
   (a_k, s_k, s_{k−1}) has a zero (a, a) entry and is indefinite wherever ∇(f_L·f_V) ≠ 0. Per muscle and
   node that 3 × 3 block is replaced by its absolute value (the negative eigenvalues mirrored, eigenvalues
   in closed form). Clamping them to zero instead (the block's PSD part) left flat directions and sent
-  half of the feet-only round trip's perturbed starts to an optimum 1.6 % higher.
+  half of the feet-only round trip's perturbed starts to an optimum 1.6 % higher. From the first
+  iteration on, the term sent P01 to another optimum (+0.05 %, a worse ankle angle), which its first
+  5–10 iterations decide; from the tenth, every trial needed fewer iterations at the same optima.
 Every other row and the objective keep their exact Hessian. The KKT conditions, and so the
 optimum, are unchanged: only the Newton matrix differs, in rows where the exact one was indefinite.
 Measured (benchmarks/README.md, medians over five or ten slightly perturbed starts): the contact laws' split
@@ -233,8 +236,9 @@ def _tendon_terms(problem, lam_g: ca.MX) -> tuple[ca.MX, ca.MX]:
     return ca.reshape(ds, -1, 1), ca.reshape(weights, -1, 1)
 
 
-def convexified_hessian(problem) -> ca.Function:
-    """(x, p, lam_f, lam_g) → upper triangle of the modified Lagrangian Hessian (IPOPT's hess_lag)."""
+def convexified_hessian(problem, phase: ca.Function | None = None) -> ca.Function:
+    """(x, p, lam_f, lam_g) → upper triangle of the modified Lagrangian Hessian (IPOPT's hess_lag);
+    `phase` switches the contraction term as in solver.intervals.interval_hessian."""
     z, g = problem.z, problem.constraints
     params = problem.model.parameters
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
@@ -263,7 +267,16 @@ def convexified_hessian(problem) -> ca.Function:
         hess = hess + ca.mtimes(J.T, ca.mtimes(ca.diag(weight), J))
     if problem.config.convexify_activations:
         hess = hess + _activation_matrix(problem, lam_f, lam_g)
-    if problem.config.convexify_contractions:
-        hess = hess + _contraction_matrix(problem, lam_g)
-    return ca.Function("hess_lag_convexified", [z, problem.p, lam_f, lam_g], [ca.triu(hess)],
-                       ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"]).expand()
+    names = ["x", "p", "lam_f", "lam_g"]
+    if not problem.config.convexify_contractions:
+        return ca.Function("hess_lag_convexified", [z, problem.p, lam_f, lam_g], [ca.triu(hess)],
+                           names, ["hess_gamma_x_x"]).expand()
+    on = ca.MX.sym("on")
+    switched = ca.Function("hess_lag_switched", [z, problem.p, lam_f, lam_g, on],
+                           [ca.triu(hess + on * _contraction_matrix(problem, lam_g))],
+                           [*names, "on"], ["hess_gamma_x_x"]).expand()
+    x, p, sigma, lam = ca.MX.sym("x", z.shape[0]), ca.MX.sym("p", problem.p.shape[0]), ca.MX.sym("lam_f"), \
+        ca.MX.sym("lam_g", g.shape[0])
+    return ca.Function("hess_lag_convexified", [x, p, sigma, lam],
+                       [switched(x, p, sigma, lam, phase(sigma) if phase is not None else 1)],
+                       names, ["hess_gamma_x_x"])

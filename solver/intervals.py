@@ -156,10 +156,15 @@ def _contraction_block(problem, w, lam) -> ca.SX:
     return P
 
 
+def contractions_apply(problem, convexify: bool = True) -> bool:
+    return convexify and problem.config.convexify_contractions
+
+
 def interval_hessian_function(problem, convexify: bool = True) -> ca.Function:
-    """The upper triangle of ∇²_w L_k (plus Σ weight·∇d∇dᵀ of the kept friction terms), one interval."""
+    """The upper triangle of ∇²_w L_k (plus Σ weight·∇d∇dᵀ of the kept friction terms), one interval.
+    With the contraction term, a last input `on` (0 or 1) multiplies it."""
     lag = interval_lagrangian(problem, convexify)
-    ins = lag.sx_in()
+    ins, names = lag.sx_in(), lag.name_in()
     L, slips, weights = lag(*ins)
     w = ins[0]
     H = ca.hessian(L, w)[0]
@@ -168,9 +173,11 @@ def interval_hessian_function(problem, convexify: bool = True) -> ca.Function:
         H = H + ca.mtimes(J.T, ca.mtimes(ca.diag(weights), J))
     if convexify and problem.config.convexify_activations:
         H = H + _activation_block(problem, w, ins[5], ins[6])
-    if convexify and problem.config.convexify_contractions:
-        H = H + _contraction_block(problem, w, ins[6])
-    return ca.Function("interval_hessian", ins, [ca.cse(ca.triu(H))], lag.name_in(), ["H"])
+    if contractions_apply(problem, convexify):
+        on = ca.SX.sym("on")
+        H = H + on * _contraction_block(problem, w, ins[6])
+        ins, names = [*ins, on], [*names, "on"]
+    return ca.Function("interval_hessian", ins, [ca.cse(ca.triu(H))], names, ["H"])
 
 
 def _maybe_compiled(fun: ca.Function) -> ca.Function:
@@ -211,8 +218,10 @@ def _interval_inputs(problem, x: ca.MX, p: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX, 
     return (W, means, sds, ca.repmat(p[data:data + 2], 1, N), ca.repmat(p[data + 2:data + 2 + n_geo], 1, N))
 
 
-def interval_hessian(problem, convexify: bool = True) -> ca.Function:
-    """(x, p, lam_f, lam_g) → upper triangle of the NLP's Lagrangian Hessian (IPOPT's hess_lag)."""
+def interval_hessian(problem, convexify: bool = True, phase: ca.Function | None = None) -> ca.Function:
+    """(x, p, lam_f, lam_g) → upper triangle of the NLP's Lagrangian Hessian (IPOPT's hess_lag).
+    `phase` (λ_f → 0 or 1, evaluated at every call) switches the contraction term; without it the term
+    is always on (when the configuration has it)."""
     N, n, ng = problem.nodes, problem.z.shape[0], problem.constraints.shape[0]
     local = _maybe_compiled(interval_hessian_function(problem, convexify))
     r, c = (np.asarray(v) for v in local.sparsity_out(0).get_triplet())
@@ -226,8 +235,10 @@ def interval_hessian(problem, convexify: bool = True) -> ca.Function:
 
     x, p = ca.MX.sym("x", n), ca.MX.sym("p", problem.p.shape[0])
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
-    blocks = local.map(N, "serial")(*_interval_inputs(problem, x, p), ca.repmat(lam_f, 1, N),
-                                    ca.reshape(lam_g[:NX * N], NX, N))
+    inputs = [*_interval_inputs(problem, x, p), ca.repmat(lam_f, 1, N), ca.reshape(lam_g[:NX * N], NX, N)]
+    if contractions_apply(problem, convexify):
+        inputs.append(ca.repmat(phase(lam_f) if phase is not None else 1, 1, N))
+    blocks = local.map(N, "serial")(*inputs)
     H = ca.MX(sparsity, ca.mtimes(gather, blocks.nz[:]) + ca.mtimes(tv, lam_g))
     return ca.Function("hess_lag_intervals", [x, p, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"],
                        ["hess_gamma_x_x"])

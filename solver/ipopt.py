@@ -104,7 +104,54 @@ class _IterationCallback(ca.Callback):
         return [1 if stop else 0]
 
 
-def ipopt_options(problem: CollocationProblem, callback=None) -> dict:
+class ContractionPhase(ca.Callback):
+    """0 or 1: whether the contraction term (SolveConfig.convexify_contractions) is in the Newton matrix.
+    solve_nlp switches it on from IPOPT iteration `from_iteration`: the first iterations from the guess
+    decide which optimum a solve reaches, and with the term they reached another on P01 (+0.05 %, a
+    worse ankle angle); later it halves the iterations whose KKT matrix has the wrong inertia.
+
+    Its input (λ_f) is there only so that CasADi calls it at every Hessian evaluation instead of once
+    as a constant. `evaluations` counts the Hessians built with the term off and on (for tests)."""
+
+    def __init__(self, from_iteration: int):
+        ca.Callback.__init__(self)
+        self.from_iteration, self.on = from_iteration, False
+        self.evaluations = [0, 0]
+        self.construct("contraction_phase", {})
+
+    def at_iteration(self, iteration: int) -> None:
+        """Set for the Hessian of IPOPT's iterate `iteration` (0: the start; reset before each solve)."""
+        self.on = iteration >= self.from_iteration
+        if iteration == 0:
+            self.evaluations = [0, 0]
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(1)
+
+    def eval(self, arg):
+        self.evaluations[self.on] += 1
+        return [1.0 if self.on else 0.0]
+
+
+def contraction_phase(problem: CollocationProblem) -> ContractionPhase | None:
+    """The switch of the contraction term when it starts after iteration 0; None otherwise."""
+    c = problem.config
+    if c.hessian == "convexified" and c.convexify_contractions and c.contractions_from_iteration > 0:
+        return ContractionPhase(c.contractions_from_iteration)
+    return None
+
+
+def ipopt_options(problem: CollocationProblem, callback=None, phase: ContractionPhase | None = None) -> dict:
+    """CasADi's nlpsol options; `phase` switches the contraction term (None: on from the start)."""
     c = problem.config
     opts = {
         "tol": c.tol,
@@ -131,7 +178,8 @@ def ipopt_options(problem: CollocationProblem, callback=None) -> dict:
     if by_intervals:
         out["jac_g"], out["grad_f"] = interval_jacobian(problem), interval_gradient(problem)
     if c.hessian == "convexified":
-        out["hess_lag"] = interval_hessian(problem) if by_intervals else convexified_hessian(problem)
+        out["hess_lag"] = (interval_hessian(problem, phase=phase) if by_intervals
+                           else convexified_hessian(problem, phase))
     elif c.hessian == "exact" and by_intervals:   # else CasADi differentiates the whole NLP
         out["hess_lag"] = interval_hessian(problem, convexify=False)
     return out
@@ -146,6 +194,7 @@ class BuiltSolver:
     constraints: ca.Function    # (z, p) -> g (scaled rows)
     grad_lagrangian: ca.Function  # (z, p, lam_g) -> ∇f + J_gᵀ λ
     build_time_s: float
+    phase: ContractionPhase | None = None   # set at each iteration by solve_nlp
 
 
 _CACHE: OrderedDict[str, BuiltSolver] = OrderedDict()
@@ -161,7 +210,8 @@ def build_solver(problem: CollocationProblem) -> BuiltSolver:
     z, p, g = problem.z, problem.p, problem.constraints
     lam = ca.MX.sym("lam", g.shape[0])
     cb = _IterationCallback(z.shape[0], g.shape[0], p.shape[0])
-    options = ipopt_options(problem, cb)
+    phase = contraction_phase(problem)
+    options = ipopt_options(problem, cb, phase)
     solver = ca.nlpsol("imugait", "ipopt", {"x": z, "p": p, "f": problem.objective, "g": g}, options)
     if "jac_g" in options:   # ∇f + J_gᵀλ from the interval functions: no differentiation of the whole NLP
         grad_lagrangian = ca.Function("grad_lag", [z, p, lam], [options["grad_f"](z, p)[1]
@@ -175,7 +225,7 @@ def build_solver(problem: CollocationProblem) -> BuiltSolver:
         terms=ca.Function("terms", [z, p], [ca.vertcat(*[t.expr for t in problem.terms])]).expand(),
         constraints=ca.Function("constraints", [z, p], [g]).expand(),
         grad_lagrangian=grad_lagrangian,
-        build_time_s=time.perf_counter() - t0)
+        build_time_s=time.perf_counter() - t0, phase=phase)
     if key is not None:
         _CACHE[key] = built
         while len(_CACHE) > _CACHE_SIZE:
@@ -213,6 +263,8 @@ def solve_nlp(problem: CollocationProblem, z0_unscaled: np.ndarray, *, start: in
         p = Progress(iteration=len(history), objective=f, constraint_violation=viol, dual_infeasibility=dual,
                      elapsed_s=time.perf_counter() - t0[0], start=start)
         history.append(p)
+        if built.phase is not None:
+            built.phase.at_iteration(p.iteration)
         if progress is not None:
             progress(p)
         return bool(should_stop and should_stop())

@@ -65,7 +65,10 @@ def test_normal_law_is_concave_so_only_a_negative_multiplier_keeps_it():
 @pytest.fixture(scope="module")
 def small_problem():
     target, _ = read_trial(files("solver.trials").joinpath("data/P01_normwalking.mat"))
-    problem = build_problem(Gait2dc(target.subject.height_m, target.subject.mass_kg), target, SolveConfig(nodes=10))
+    # without the contraction term, whose oracle is tests/test_intervals.py's (it changes the
+    # contraction rows' curvature, which the tests here take as exact)
+    config = SolveConfig(nodes=10, convexify_contractions=False)
+    problem = build_problem(Gait2dc(target.subject.height_m, target.subject.mass_kg), target, config)
     guess, _ = shipped_guess("walking")
     guess = guess.resampled(10)
     z = problem.pack(guess.states, guess.controls, target.duration_s, 1.2) / problem.z_scale

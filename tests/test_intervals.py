@@ -12,7 +12,7 @@ from solver import SolveConfig
 from solver.guess import shipped_guess
 from solver.hessian import convexified_hessian
 from solver.intervals import applies, interval_gradient, interval_hessian, interval_jacobian
-from solver.ipopt import ipopt_options
+from solver.ipopt import ContractionPhase, contraction_phase, ipopt_options
 from solver.model import Gait2dc
 from solver.problem import build_problem
 from solver.roundtrip import simulated_target, study_sensors
@@ -185,7 +185,7 @@ def test_the_contraction_term_is_each_blocks_absolute_value(make, config):
     """Oracle: per muscle and node, the block B of the contraction row's −λ·∇²F_CE over (a_k, s_k, s_{k−1})
     by finite differences of gait2dc.md §5's formula, and |B| − B from NumPy's eigendecomposition; summed
     over the nodes (s_k is in node k's and node k+1's block) that is the whole change to the Hessian."""
-    on, off = make(**config, convexify_contractions=True), make(**config)
+    on, off = make(**config), make(**config, convexify_contractions=False)
     z, lam = point(on, 5)
     difference = symmetric(interval_hessian(on)(z, on.p_value, 1.0, lam)) - \
         symmetric(interval_hessian(off)(z, off.p_value, 1.0, lam))
@@ -210,6 +210,28 @@ def test_the_contraction_term_is_each_blocks_absolute_value(make, config):
     scale = np.abs(difference).max()
     np.testing.assert_allclose(difference[checked], expected[checked], rtol=0, atol=1e-5 * scale)
     assert scale > 1e-3 * np.abs(symmetric(interval_hessian(off)(z, off.p_value, 1.0, lam))).max()
+
+
+@pytest.mark.parametrize("whole", [False, True], ids=["intervals", "whole-nlp"])
+def test_the_phase_switches_the_contraction_term_off_and_on(whole):
+    """Off, the Hessian is the one without the term; on, the one with it; read at every evaluation."""
+    on, off = p01_problem(), p01_problem(convexify_contractions=False)
+    build = convexified_hessian if whole else (lambda problem, phase=None: interval_hessian(problem, phase=phase))
+    phase = ContractionPhase(from_iteration=3)
+    switched, with_term, without = build(on, phase), build(on), build(off)
+    z, lam = point(on, 6)
+    for iteration, reference in ((0, without), (2, without), (3, with_term), (7, with_term), (0, without)):
+        phase.at_iteration(iteration)
+        assert_same(switched(z, on.p_value, 0.9, lam), reference(z, on.p_value, 0.9, lam))
+    assert phase.evaluations == [1, 0]   # counted since the last reset (iteration 0)
+    assert np.abs((with_term(z, on.p_value, 0.9, lam) - without(z, on.p_value, 0.9, lam)).full()).max() > 0
+
+
+def test_the_default_switches_the_contraction_term_on_at_iteration_ten():
+    assert contraction_phase(p01_problem()).from_iteration == 10
+    assert contraction_phase(p01_problem(contractions_from_iteration=0)) is None   # on from the start
+    assert contraction_phase(p01_problem(convexify_contractions=False)) is None
+    assert contraction_phase(p01_problem(hessian="exact")) is None
 
 
 @pytest.mark.parametrize("make, config", PROBLEMS, ids=["p01-default", "feet-biomac"])
