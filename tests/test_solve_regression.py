@@ -27,9 +27,14 @@ from solver.trials import read_trial
 # instead of 15.2724, while at N = 30, 50 and 100 the optima are as good as before or better. At N = 30,
 # 16 starts took 68–169 iterations (median 98.5; the default before: 61–162, median 95.5) and all ended at
 # 11.9741, 11.9743, 12.0172 or 12.0173, which the default before missed in 4 of 16 (12.0838, 12.1851).
+# On an AMD EPYC (session 12) that default reached 12.0880 and 12.1845 from 2 of the 16 (74–136
+# iterations, median 104), so "every start below 12.05" held only by the luck of the five seeds. Since
+# the contraction term enters at iteration 10 (SolveConfig.contractions_from_iteration), the 16 took
+# 81–344 iterations (median 111.5) and one ended at 12.0882: it is the test's seed 1 (344 iterations).
+# So the check allows one of the five at a worse optimum, and the single-path bound has room above 344.
 NODES = 30
 MEDIAN_ITERATIONS = 200
-MAX_ITERATIONS = 350
+MAX_ITERATIONS = 450
 JITTER = 1e-4
 
 
@@ -76,9 +81,9 @@ def test_median_iterations_over_five_starts_stay_under_the_bound(small_solves):
     assert max(counts) <= MAX_ITERATIONS, counts
     assert statistics.median(counts) <= MEDIAN_ITERATIONS, f"{counts} (median bound {MEDIAN_ITERATIONS})"
     # N = 30 has several local optima: 11.9741, 11.9743, 12.0172 and 12.0173 (about half of the starts
-    # above each side of 12), and worse ones that the default before reached: 12.0838, 12.1851
+    # above each side of 12), and worse ones that a start reaches now and then: 12.0838–12.0882, 12.1851
     objectives = sorted(s.convergence.objective for s in runs)
-    assert max(objectives) < 12.05, objectives
+    assert objectives[-2] < 12.05 and objectives[-1] < 12.2, objectives
 
 
 def test_cancellation_stops_a_running_solve(p01):
@@ -105,3 +110,17 @@ def test_a_stop_before_the_first_start_is_an_error_of_its_own(p01):
     with pytest.raises(SolveStopped, match="before the first start"):
         solve(p01, SolveConfig(nodes=20, starts=3), should_stop=stop_at_once)
     assert len(calls) == 1
+
+
+def test_the_contraction_term_enters_the_newton_matrix_at_iteration_ten(p01):
+    # IPOPT builds one Hessian per iterate: those of iterates 0–9 without the term, then with it
+    from solver.ipopt import build_solver
+    from solver.model import Gait2dc
+    from solver.problem import build_problem
+
+    config = SolveConfig(nodes=20, max_iter=15)
+    for _ in range(2):   # and again from iteration 0 when the cached solver is reused
+        sol = solve(p01, config)
+        assert sol.convergence.iterations == 15
+        phase = build_solver(build_problem(Gait2dc(p01.subject.height_m, p01.subject.mass_kg), p01, config)).phase
+        assert phase.evaluations == [10, 5]
