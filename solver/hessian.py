@@ -275,8 +275,8 @@ def convexified_hessian(problem, phase: ca.Function | None = None) -> ca.Functio
     switched = ca.Function("hess_lag_switched", [z, problem.p, lam_f, lam_g, on],
                            [ca.triu(hess + on * _contraction_matrix(problem, lam_g))],
                            [*names, "on"], ["hess_gamma_x_x"]).expand()
-    x, p, sigma, lam = ca.MX.sym("x", z.shape[0]), ca.MX.sym("p", problem.p.shape[0]), ca.MX.sym("lam_f"), \
-        ca.MX.sym("lam_g", g.shape[0])
+    x, p = ca.MX.sym("x", z.shape[0]), ca.MX.sym("p", problem.p.shape[0])
+    sigma, lam = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
     return ca.Function("hess_lag_convexified", [x, p, sigma, lam],
                        [switched(x, p, sigma, lam, phase(sigma) if phase is not None else 1)],
                        names, ["hess_gamma_x_x"])

@@ -108,7 +108,8 @@ class ContractionPhase(ca.Callback):
     """0 or 1: whether the contraction term (SolveConfig.convexify_contractions) is in the Newton matrix.
     solve_nlp switches it on from IPOPT iteration `from_iteration`: the first iterations from the guess
     decide which optimum a solve reaches, and with the term they reached another on P01 (+0.05 %, a
-    worse ankle angle); later it halves the iterations whose KKT matrix has the wrong inertia.
+    worse ankle angle); from iteration 10 on, every trial took a fifth to two fifths fewer iterations
+    (benchmarks/README.md).
 
     Its input (λ_f) is there only so that CasADi calls it at every Hessian evaluation instead of once
     as a constant. `evaluations` counts the Hessians built with the term off and on (for tests)."""
@@ -120,7 +121,7 @@ class ContractionPhase(ca.Callback):
         self.construct("contraction_phase", {})
 
     def at_iteration(self, iteration: int) -> None:
-        """Set for the Hessian of IPOPT's iterate `iteration` (0: the start; reset before each solve)."""
+        """Set for the Hessian of IPOPT's iterate `iteration` (0: the start, which resets the counts)."""
         self.on = iteration >= self.from_iteration
         if iteration == 0:
             self.evaluations = [0, 0]
@@ -276,6 +277,8 @@ def solve_nlp(problem: CollocationProblem, z0_unscaled: np.ndarray, *, start: in
         args["lam_g0"] = lam_g0
     if lam_x0 is not None:
         args["lam_x0"] = lam_x0
+    if built.phase is not None:   # off until IPOPT's callback says otherwise, whatever the last solve left
+        built.phase.at_iteration(0)
     t0[0] = time.perf_counter()
     cpu0 = time.process_time()
     try:
