@@ -292,8 +292,9 @@ def test_admin_page_refused_to_a_clinician_and_shown_to_an_admin(browser, other_
     failed.first.get_by_role("button", name="Retry").click()
     expect(apage).to_have_url(re.compile(r"/jobs/[0-9a-f-]{36}$"))
     apage.get_by_role("button", name="Cancel").click()
-    # Queued, it is cancelled at once; running, at the solver's first iteration after its build (a
-    # cold N=30 build takes seconds to a minute on a loaded 2-core host). Whatever ends it, say what.
+    # Queued, it is cancelled at once; claimed, at the solver's next check (here: 9 s to the first
+    # iteration of a cold N = 30 build, alone); the time allows for a loaded host. If it ends otherwise
+    # (CI saw "failed": the cancel between claim and first start, fixed since), the record says how.
     expect(apage.locator("#job[data-terminal=yes]")).to_have_count(1, timeout=180_000)
     job_id = apage.url.rsplit("/", 1)[-1]
     with site.api(site.user("admin", "lab-a", admin=True)) as c:
@@ -346,7 +347,7 @@ def test_without_scripts_the_forms_still_work(nojs_browser, site):
     page.get_by_role("button", name="Start the solve").click()
     expect(page).to_have_url(re.compile(r"/jobs/[0-9a-f-]{36}$"))
     page.get_by_role("button", name="Cancel").click()
-    deadline = time.monotonic() + 180  # as in the admin test: a running solve stops after its build
+    deadline = time.monotonic() + 180  # as in the admin test
     while page.locator("#job").get_attribute("data-terminal") != "yes" and time.monotonic() < deadline:
         page.wait_for_timeout(500)  # no live stream without scripts: reload until the solve has stopped
         page.reload()
