@@ -59,3 +59,20 @@ def test_bad_config_file(tmp_path):
     cfg.write_text(json.dumps({"nodes": 3}))
     r = imugait("solve", P01, "--out", str(tmp_path / "o"), "--config", str(cfg))
     assert r.returncode != 0 and "nodes" in r.stderr
+
+
+def test_a_raw_recording_is_read_with_the_same_flags_as_validate(tmp_path):
+    # gaitmap's raw foot recording has no time column and no subject: validate's hint names
+    # --sampling-rate-hz, so solve must take it (and the movement and subject flags) too
+    raw = str(DATA / "gaitmap_imu_sample.csv")
+    r = imugait("solve", raw, "--out", str(tmp_path / "bare"), "--height-m", "1.75", "--mass-kg", "70")
+    assert r.returncode == 2
+    assert "[sampling_rate_hz]" in r.stderr and "hint: " in r.stderr and "--sampling-rate-hz" in r.stderr
+    r = imugait("solve", raw, "--out", str(tmp_path), "--height-m", "1.75", "--mass-kg", "70", "--movement", "walking",
+                "--sampling-rate-hz", "204.8", "--subject-code", "GM01", "--nodes", "20", "--max-iter", "0")
+    assert r.returncode == 1, r.stderr  # evaluated at the guess, not solved
+    assert "GM01, walking" in r.stderr
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert result["movement"] == "walking" and result["subject"]["code"] == "GM01"
+    assert {s["segment"] for s in result["signals"]} == {"foot_r", "foot_l"}
+    assert result["duration_s"] == pytest.approx(1.0902, abs=5e-4)  # 27 strides averaged at 204.8 Hz

@@ -6,6 +6,8 @@ import json
 import sys
 from pathlib import Path
 
+from .trial_args import add_trial_arguments, print_trial_errors, read_trial_from_args
+
 
 def _config(args):
     from pydantic import ValidationError
@@ -39,15 +41,12 @@ def run_solve(args) -> int:
     from solver.report import write_figures
     from solver.solve import solve
     from solver.trajectory import Trajectory
-    from solver.trials import TrialError, read_trial
+    from solver.trials import TrialError
 
     try:
-        target, summary = read_trial(Path(args.trial), height_m=args.height_m, mass_kg=args.mass_kg)
+        target, summary = read_trial_from_args(Path(args.trial), args)
     except TrialError as exc:
-        print(f"imugait solve: {args.trial}: the trial cannot be read:", file=sys.stderr)
-        for e in exc.errors:
-            where = ", ".join(f"{k} {e[k]}" for k in ("field", "row") if e.get(k) not in (None, ""))
-            print(f"  - {where}: {e['message']}" + (f" ({e['hint']})" if e.get("hint") else ""), file=sys.stderr)
+        print_trial_errors(f"imugait solve: {args.trial}: the trial cannot be read", exc.errors)
         return 2
     except OSError as exc:
         print(f"imugait solve: {exc}", file=sys.stderr)
@@ -87,7 +86,7 @@ def run_demo(args) -> int:
     from importlib.resources import files
 
     args.trial = str(files("solver.trials").joinpath("data/P01_normwalking.mat"))
-    args.height_m = args.mass_kg = None
+    args.height_m = args.mass_kg = args.movement = args.subject_code = args.sampling_rate_hz = None
     args.config = args.initial_guess = None
     args.starts = args.preset = args.max_iter = None
     return run_solve(args)
@@ -103,8 +102,7 @@ def register(subparsers) -> None:
     p.add_argument("--config", help="JSON file of a SolveConfig (e.g. the 'config' of a result.json)")
     p.add_argument("--initial-guess", help="a result.json or trajectory JSON to start from")
     p.add_argument("--max-iter", type=int, help="IPOPT iteration limit; 0 evaluates the terms at the guess")
-    p.add_argument("--height-m", type=float, help="body height, m (required when the trial has none)")
-    p.add_argument("--mass-kg", type=float, help="body mass, kg (required when the trial has none)")
+    add_trial_arguments(p, subject_help="(overrides the file; required when the trial has none)")
     p.set_defaults(func=run_solve)
 
     d = subparsers.add_parser("demo", help="solve the bundled example trial (P01 walking) into ./out/demo")

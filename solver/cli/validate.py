@@ -6,6 +6,8 @@ import json
 import pathlib
 import sys
 
+from .trial_args import add_trial_arguments, print_trial_errors, read_trial_from_args
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("validate", help="check a trial file and print what was understood",
@@ -13,32 +15,24 @@ def register(subparsers) -> None:
                                           "the subject, sensors, strides found and rejected, T and units, or "
                                           "the errors. Exit code 1 on errors.")
     p.add_argument("file", type=pathlib.Path)
-    p.add_argument("--height-m", type=float, help="body height, m (overrides the file)")
-    p.add_argument("--mass-kg", type=float, help="body mass, kg (overrides the file)")
-    p.add_argument("--movement", choices=("walking", "running"))
-    p.add_argument("--subject-code", help="pseudonymous subject code")
-    p.add_argument("--sampling-rate-hz", type=float, help="for raw CSV without a time column")
+    add_trial_arguments(p)
     p.add_argument("--json", action="store_true", help="print the summary or errors as JSON")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from solver.trials import TrialError, read_trial
+    from solver.trials import TrialError
 
     try:
-        _, summary = read_trial(args.file, height_m=args.height_m, mass_kg=args.mass_kg, movement=args.movement,
-                                subject_code=args.subject_code, sampling_rate_hz=args.sampling_rate_hz)
+        _, summary = read_trial_from_args(args.file, args)
     except TrialError as exc:
         if args.json:
             print(json.dumps({"ok": False, "errors": exc.errors}, indent=2))
         else:
-            print(f"{args.file.name}: {len(exc.errors)} problem(s)", file=sys.stderr)
-            for e in exc.errors:
-                where = " ".join(p for p in (e["field"] and f"[{e['field']}]",
-                                             e["row"] is not None and f"row {e['row']}") if p)
-                print(f"  - {where + ': ' if where else ''}{e['message']}", file=sys.stderr)
-                if e.get("hint"):
-                    print(f"    hint: {e['hint']}", file=sys.stderr)
+            print_trial_errors(args.file.name, exc.errors)
+        return 1
+    except OSError as exc:
+        print(f"imugait validate: {exc}", file=sys.stderr)
         return 1
     if args.json:
         print(json.dumps({"ok": True, "summary": summary}, indent=2))
