@@ -55,7 +55,8 @@ async def upload(request: Request, user: PageUser, session: SessionDep) -> Respo
     try:
         trial = await trials_api.create_trial(request, user, session)
     except InputError as exc:
-        by_field, rest = split_errors(exc.errors, {"file", "subject_code", "height_m", "mass_kg", "movement"},
+        by_field, rest = split_errors(exc.errors, {"file", "subject_code", "height_m", "mass_kg", "movement",
+                                                      "sampling_rate_hz"},
                                       UPLOAD_FIELDS)
         return upload_response(request, user, 422, field_errors=by_field, problems=rest, detail=exc.detail)
     except HTTPException as exc:

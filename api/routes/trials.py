@@ -27,6 +27,8 @@ _FORM_FIELDS = {
     "height_m": {"type": "number", "description": "body height in m (required when the file has none)"},
     "mass_kg": {"type": "number", "description": "body mass in kg (required when the file has none)"},
     "movement": {"type": "string", "enum": ["walking", "running"]},
+    "sampling_rate_hz": {"type": "number", "description": "samples per second of a raw recording without a time "
+                                                          "column (when the file does not declare it)"},
 }
 UPLOAD_OPENAPI = {
     "requestBody": {
@@ -88,7 +90,8 @@ def store_trial(session: Session, user: User, data: bytes, filename: str, conten
 @router.post("", status_code=201, response_model=TrialOut, openapi_extra=UPLOAD_OPENAPI,
              responses={413: {"description": "upload too large"}, 422: {"description": "the trial's errors"}})
 async def create_trial(request: Request, user: CurrentUser, session: SessionDep) -> TrialOut:
-    """Upload a trial as multipart (`file` plus subject code, height, mass, movement) or as the
+    """Upload a trial as multipart (`file` plus subject code, height, mass, movement and, for a raw
+    recording without a time column, its sampling rate) or as the
     native JSON. 201 with the parsed summary, or 422 naming each field (and row) that is wrong."""
     ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
     if ctype == "multipart/form-data":
@@ -105,7 +108,8 @@ async def create_trial(request: Request, user: CurrentUser, session: SessionDep)
         if code is not None and len(code) > 64:
             raise field_error("subject_code", "subject_code is at most 64 characters")
         meta = {"height_m": _float_field(form, "height_m"), "mass_kg": _float_field(form, "mass_kg"),
-                "movement": movement, "subject_code": code}
+                "movement": movement, "subject_code": code,
+                "sampling_rate_hz": _float_field(form, "sampling_rate_hz")}
     elif ctype == "application/json":
         data, filename, content_type = await request.body(), "trial.json", "application/json"
         meta = {}

@@ -203,8 +203,9 @@ def _raw(body, columns, meta, request, warnings, header_line):
         fs = rate
     else:
         raise TrialError([problem("no time column and no sampling rate", field="sampling_rate_hz",
-                                  hint="add '# sampling_rate_hz: 204.8' above the header, a time column (s), "
-                                       "or pass --sampling-rate-hz")])
+                                  hint="add '# sampling_rate_hz: 204.8' above the header or a time column (s), "
+                                       "or give the rate: the upload's sampling_rate_hz field, "
+                                       "--sampling-rate-hz on the command line")])
     if not 10 < fs <= 10_000:
         raise TrialError([problem(f"sampling rate {fs:g} Hz is implausible for an IMU", field="sampling_rate_hz")])
     for j, (k, sensor, kind, axis, unit) in enumerate(channels):

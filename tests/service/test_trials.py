@@ -10,6 +10,8 @@ import uuid
 import pytest
 from sqlalchemy import text
 
+from datafiles import DATA
+
 from conftest import make_embedded, upload_p01  # at import: 'conftest' is this folder's only while collecting it
 
 pytestmark = pytest.mark.timeout(120)
@@ -73,6 +75,24 @@ def test_bad_form_number_names_the_field(clinician, p01_bytes):
     assert r.status_code == 422 and r.json()["errors"][0]["field"] == "movement"
     r = clinician.post("/api/v1/trials", files={"file": ("P01.mat", p01_bytes)}, data={"height_m": "7"})
     assert r.status_code == 422 and any("height" in (e["field"] or "") for e in r.json()["errors"]), r.text
+
+
+def test_a_raw_recording_needs_its_sampling_rate_field(clinician):
+    # gaitmap's raw foot recording has no time column: the rate comes from the form, by name
+    raw = (DATA / "gaitmap_imu_sample.csv").read_bytes()
+    subject = {"height_m": "1.75", "mass_kg": "70", "movement": "walking"}
+    r = clinician.post("/api/v1/trials", files={"file": ("gaitmap.csv", raw)}, data=subject)
+    assert r.status_code == 422 and r.json()["errors"][0]["field"] == "sampling_rate_hz", r.text
+    assert "sampling_rate_hz field" in r.json()["errors"][0]["hint"]
+    for bad in ("fast", "2"):  # not a number; not a plausible IMU rate
+        r = clinician.post("/api/v1/trials", files={"file": ("gaitmap.csv", raw)},
+                           data={**subject, "sampling_rate_hz": bad})
+        assert r.status_code == 422 and r.json()["errors"][0]["field"] == "sampling_rate_hz", r.text
+    r = clinician.post("/api/v1/trials", files={"file": ("gaitmap.csv", raw)},
+                       data={**subject, "sampling_rate_hz": "204.8"})
+    assert r.status_code == 201, r.text
+    summary = r.json()["summary"]
+    assert summary["sampling_rate_hz"] == pytest.approx(204.8) and summary["n_strides"] == 27
 
 
 def test_wrong_content_type_is_415(clinician):

@@ -19,6 +19,7 @@ pytestmark = pytest.mark.timeout(600)
 
 # A cycle CSV whose header names no sensor axis the importer knows, and a value that is no number.
 PAPER_OPTIONS = {"preset": "dorschky2019", "nodes": 30, "starts": 1, "max_iter": None, "weights": {}}
+GAITMAP = Path(__file__).parents[1] / "data" / "gaitmap_imu_sample.csv"  # raw: no time column
 BROKEN_CSV = b"pct,pelvis:acc_x,pelvis:acc_q,shank_r:gyr_z\n0,1.0,2.0,abc\n1,2.0,3.0,0.1\n"
 
 
@@ -166,6 +167,38 @@ def test_broken_files_show_their_errors_where_they_are(browser, site):
     expect(page.get_by_label("Height (m)")).to_be_focused()
     expect(problems).to_be_hidden()
     browser.shot("upload-bad-height")
+
+
+def _upload_raw_recording(browser, site, code: str) -> None:
+    """A raw recording without a time column: its sampling rate is asked for under its own field."""
+    page = browser.page
+    browser.console.expect(422)
+    browser.login(site.user("clinician", "lab-a"))
+    browser.goto("/trials/new")
+    page.get_by_label("Trial file").set_input_files(str(GAITMAP))
+    page.get_by_label("Subject code").fill(code)
+    page.get_by_label("Height (m)").fill("1.75")
+    page.get_by_label("Mass (kg)").fill("70")
+    page.get_by_label("Movement").select_option("walking")
+    page.get_by_role("button", name="Upload").click()
+    expect(page.locator("#sampling_rate_hz-error")).to_contain_text("no sampling rate")
+    expect(page.get_by_label("Sampling rate (Hz)")).to_have_attribute("aria-invalid", "true")
+    page.get_by_label("Trial file").set_input_files(str(GAITMAP))  # a page sent without scripts forgets them
+    for label, value in (("Subject code", code), ("Height (m)", "1.75"), ("Mass (kg)", "70"),
+                         ("Sampling rate (Hz)", "204.8")):
+        page.get_by_label(label).fill(value)
+    page.get_by_label("Movement").select_option("walking")
+    page.get_by_role("button", name="Upload").click()
+    expect(page).to_have_url(re.compile(r"/trials/[0-9a-f-]{36}$"))
+    expect(page.locator("#sensors tbody tr")).to_have_count(2)
+
+
+def test_a_raw_recording_is_uploaded_with_its_sampling_rate(browser, site):
+    _upload_raw_recording(browser, site, "GM-script")
+
+
+def test_a_raw_recording_is_uploaded_with_its_sampling_rate_without_scripts(nojs_browser, site):
+    _upload_raw_recording(nojs_browser, site, "GM-nojs")
 
 
 def test_small_solve_is_watched_live_to_its_end(browser, site):

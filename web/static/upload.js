@@ -69,7 +69,7 @@
     ev.preventDefault();
     problems.hidden = true;
     const data = new FormData(form);
-    for (const key of ["subject_code", "height_m", "mass_kg", "movement"]) if (!data.get(key)) data.delete(key);
+    for (const key of ["subject_code", "height_m", "mass_kg", "movement", "sampling_rate_hz"]) if (!data.get(key)) data.delete(key);
     if (!input.files.length) {
       window.imugait.showFieldErrors(form, [{ field: "file", message: "Choose or drop a trial file." }]);
       return;
