@@ -10,9 +10,8 @@ import uuid
 import pytest
 from sqlalchemy import text
 
-from datafiles import DATA
-
 from conftest import make_embedded, upload_p01  # at import: 'conftest' is this folder's only while collecting it
+from datafiles import DATA
 
 pytestmark = pytest.mark.timeout(120)
 
