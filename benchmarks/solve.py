@@ -11,7 +11,10 @@ Trials:
 - feet: the foot-sensors-only walking round trip: the shipped walking cycle's two foot IMUs with
   noise (seed 1), solved from a seeded 10 % perturbation of that cycle;
 - subject (not in the default set): P01's signals for a 1.80 m, 80 kg subject with every sensor moved
-  by 2 cm; run after p01 (`--cases p01,subject`) its build shows the shared solver (a cache hit).
+  by 2 cm; run after p01 (`--cases p01,subject`) its build shows the shared solver (a cache hit);
+- gaitmap (not in the default set): a real raw recording with two foot IMUs only (gaitmap's example
+  data, tests/data/; 27 strides averaged, 1.75 m and 70 kg assumed), from the shipped walking guess,
+  as `imugait solve` reads and starts it.
 
 For each: the problem build (CasADi expansion and IPOPT set-up, cached for the later solves and
 reported separately), then `repeats` solves in this process: median, min and max wall time,
@@ -72,7 +75,15 @@ def cases(nodes: int):
         walking, h = shipped_guess("walking")
         return other, adapt_guess(walking, h, other, nodes)
 
-    return {"p01": p01, "running": running, "feet": feet, "subject": subject}
+    def gaitmap():
+        from pathlib import Path
+
+        raw = Path(__file__).resolve().parents[1] / "tests" / "data" / "gaitmap_imu_sample.csv"
+        target, _ = read_trial(raw, height_m=1.75, mass_kg=70.0, movement="walking", sampling_rate_hz=204.8)
+        walking, h = shipped_guess("walking")
+        return target, adapt_guess(walking, h, target, nodes)
+
+    return {"p01": p01, "running": running, "feet": feet, "subject": subject, "gaitmap": gaitmap}
 
 
 def parse_set(items: list[str]) -> dict:
