@@ -7,6 +7,7 @@ import csv
 import io
 import math
 from typing import Any
+from xml.sax.saxutils import escape  # reportlab Paragraphs take markup: a message is text
 
 # The model's coordinates carry OpenSim's names (gait2dc.md §1-2); angles in the model's signs.
 MOT_COLUMNS = {
@@ -126,7 +127,7 @@ def to_pdf(data: dict[str, Any], figures: list[tuple[str, bytes]], title: str) -
     from reportlab.lib.utils import ImageReader
     from reportlab.platypus import Image, PageBreak, Paragraph, SimpleDocTemplate, Spacer, Table, TableStyle
 
-    from web.views import muscle_rows  # the same table as the report page
+    from web.views import caveat_items, muscle_rows  # the same tables as the report page
 
     styles = getSampleStyleSheet()
     buf = io.BytesIO()
@@ -135,6 +136,10 @@ def to_pdf(data: dict[str, Any], figures: list[tuple[str, bytes]], title: str) -
                        ("BACKGROUND", (0, 0), (0, -1), colors.whitesmoke)])
     story: list = [Paragraph(title, styles["Title"]), Paragraph("Summary", styles["Heading2"]),
                    Table(_summary_rows(data), colWidths=[5 * cm, 11 * cm], style=grid)]
+    notes = caveat_items(data)
+    if notes:
+        story += [Spacer(1, 0.5 * cm), Paragraph("Read with care", styles["Heading2"])]
+        story += [Paragraph(f"• {escape(c['message'])}", styles["BodyText"]) for c in notes]
     val = _validation_rows(data)
     if val:
         story += [Spacer(1, 0.5 * cm), Paragraph("Validation against the reference", styles["Heading2"]),

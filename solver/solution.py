@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from . import validation
+from .caveats import caveats
 from .model import Gait2dc
 from .model.layout import DOFS, MUSCLES, NQ
 from .target import TrackingTarget
@@ -178,6 +179,7 @@ class Solution:
     signals: list[dict] = field(default_factory=list)
     measured_speed_m_s: float | None = None
     source: str = ""
+    caveats: list[dict] = field(default_factory=list)  # solver.caveats: what to read with care
 
     @property
     def duration_s(self) -> float:
@@ -208,6 +210,7 @@ class Solution:
             "series": self.series,
             "reference": self.reference,
             "validation": self.validation,
+            "caveats": self.caveats,
             "trajectory": self.trajectory.to_dict(),
         }
 
@@ -219,7 +222,7 @@ class Solution:
                    config=d["config"], subject=d["subject"], movement=d["movement"], series=d["series"],
                    phases=d["phases"], reference=d.get("reference", {}), validation=d.get("validation", {}),
                    signals=d.get("signals", []), measured_speed_m_s=d.get("measured_speed_m_s"),
-                   source=d.get("source", ""))
+                   source=d.get("source", ""), caveats=d.get("caveats", []))
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)
@@ -242,7 +245,8 @@ def make_solution(model: Gait2dc, target: TrackingTarget, traj: Trajectory, conv
         movement=target.movement, series=series, phases=gait_phases(vertical), reference=reference,
         validation=validate_against_reference(series, reference, model) if reference else {},
         signals=[{"label": s.label, "type": s.type, "segment": s.segment, "unit": s.unit} for s in target.signals],
-        measured_speed_m_s=target.speed_m_s, source=target.source)
+        measured_speed_m_s=target.speed_m_s, source=target.source,
+        caveats=caveats(target, series, traj.speed_m_s))
 
 
 __all__ = ["Solution", "Convergence", "make_solution", "compute_series", "SCHEMA", "NQ"]

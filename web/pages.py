@@ -243,6 +243,7 @@ def result_page(result_id: uuid.UUID, request: Request, user: PageUser, session:
     return render(request, "result.html", user, result=result, doc=doc, trial=trial,
                   summary=views.summary_rows(doc), validation=views.validation_rows(doc),
                   muscles=views.muscle_rows(doc), figures=views.figures([a.name for a in result.artifacts]),
+                  caveats=views.caveat_items(doc),
                   api=f"/api/v1/results/{result.id}")
 
 

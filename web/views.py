@@ -82,6 +82,12 @@ def validation_rows(doc: dict) -> list[dict[str, str]]:
     return rows
 
 
+def caveat_items(doc: dict) -> list[dict[str, str]]:
+    """The result's caveats (solver.caveats) that have a message; older results have none."""
+    return [{"code": str(c.get("code", "")), "message": str(c["message"])}
+            for c in doc.get("caveats") or [] if isinstance(c, dict) and c.get("message")]
+
+
 def muscle_rows(doc: dict) -> list[dict[str, str]]:
     """Per muscle and side: peak force, peak and mean activation over the cycle."""
     series = doc.get("series") or {}

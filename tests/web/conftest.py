@@ -106,33 +106,42 @@ def other_browser(playwright, site, tmp_path):
 
 
 @pytest.fixture(scope="session")
-def stored_result(site):
-    """The converged P01 result of tests/data stored as the worker stores one (with its figures), in
-    the clinicians' organisation: the report page is tested without waiting for a full solve."""
+def store_result(site):
+    """store(doc, code): a result document stored as the worker stores one (with its figures), for a
+    new upload of P01 in the clinicians' organisation: report pages without waiting for a solve."""
     from api.models import Artifact, Result, SolveJob, Trial
     from worker.runner import figures, json_safe
 
-    email = site.user("clinician", "lab-a")
-    with site.api(email) as c:
-        trial = upload_p01(c, "P01-report")
-    doc = json_safe(json.loads(RESULT_FIXTURE.read_text()))
-    figs = figures(doc)
-    assert {"kinematics_kinetics.png", "signals.png", "muscles.png", "stick_figure.png"} <= set(figs)
-    conv = doc["convergence"]
-    with site.session() as s:
-        t = s.get(Trial, uuid.UUID(trial["id"]))
-        finished = datetime.now(UTC)
-        job = SolveJob(org_id=t.org_id, trial_id=t.id, status="succeeded", attempts=1,
-                       options={"preset": "dorschky2019", "nodes": 30, "starts": 1, "max_iter": None, "weights": {}},
-                       started_at=finished - timedelta(seconds=conv["wall_time_s"]), finished_at=finished)
-        s.add(job)
-        s.flush()
-        result = Result(org_id=t.org_id, job_id=job.id, trial_id=t.id, success=True, status=conv["status"],
-                        iterations=conv["iterations"], objective=conv["objective"],
-                        wall_time_s=conv["wall_time_s"], cpu_time_s=conv["cpu_time_s"], data=doc)
-        for name, (media_type, content) in sorted(figs.items()):
-            result.artifacts.append(Artifact(name=name, media_type=media_type, content=content,
-                                             size_bytes=len(content)))
-        s.add(result)
-        s.commit()
-        return {"id": str(result.id), "job_id": str(job.id), "trial_id": trial["id"], "doc": doc}
+    def store(doc: dict, code: str) -> dict:
+        email = site.user("clinician", "lab-a")
+        with site.api(email) as c:
+            trial = upload_p01(c, code)
+        doc = json_safe(doc)
+        figs = figures(doc)
+        assert {"kinematics_kinetics.png", "signals.png", "muscles.png", "stick_figure.png"} <= set(figs)
+        conv = doc["convergence"]
+        with site.session() as s:
+            t = s.get(Trial, uuid.UUID(trial["id"]))
+            finished = datetime.now(UTC)
+            options = {"preset": "dorschky2019", "nodes": 30, "starts": 1, "max_iter": None, "weights": {}}
+            job = SolveJob(org_id=t.org_id, trial_id=t.id, status="succeeded", attempts=1, options=options,
+                           started_at=finished - timedelta(seconds=conv["wall_time_s"]), finished_at=finished)
+            s.add(job)
+            s.flush()
+            result = Result(org_id=t.org_id, job_id=job.id, trial_id=t.id, success=True, status=conv["status"],
+                            iterations=conv["iterations"], objective=conv["objective"],
+                            wall_time_s=conv["wall_time_s"], cpu_time_s=conv["cpu_time_s"], data=doc)
+            for name, (media_type, content) in sorted(figs.items()):
+                result.artifacts.append(Artifact(name=name, media_type=media_type, content=content,
+                                                 size_bytes=len(content)))
+            s.add(result)
+            s.commit()
+            return {"id": str(result.id), "job_id": str(job.id), "trial_id": trial["id"], "doc": doc}
+
+    return store
+
+
+@pytest.fixture(scope="session")
+def stored_result(store_result):
+    """The converged P01 result of tests/data (a real N = 30 solve)."""
+    return store_result(json.loads(RESULT_FIXTURE.read_text()), "P01-report")

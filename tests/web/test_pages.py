@@ -12,7 +12,7 @@ import zlib
 from pathlib import Path
 
 import pytest
-from browsing import P01, PASSWORD, SMALL_SOLVE, upload_p01
+from browsing import P01, PASSWORD, RESULT_FIXTURE, SMALL_SOLVE, upload_p01
 from playwright.sync_api import expect
 
 pytestmark = pytest.mark.timeout(600)
@@ -169,6 +169,30 @@ def test_broken_files_show_their_errors_where_they_are(browser, site):
     browser.shot("upload-bad-height")
 
 
+def test_report_says_what_to_read_with_care(browser, site, store_result):
+    # P01's solved N = 30 result as if only the two foot IMUs had been tracked: the caveats come from
+    # solver.caveats, as the solve stores them
+    from solver.caveats import caveats
+    from solver.trials import read_trial
+
+    doc = json.loads(RESULT_FIXTURE.read_text())
+    target, _ = read_trial(P01)
+    feet = target.model_copy(update={"signals": tuple(s for s in target.signals if s.segment.startswith("foot"))})
+    doc["caveats"] = caveats(feet, doc["series"], doc["speed_m_s"])
+    assert [c["code"] for c in doc["caveats"]] == ["unobserved_segments"]
+    stored = store_result(doc, "P01-feet")
+    page = browser.page
+    browser.login(site.user("clinician", "lab-a"))
+    browser.goto(f"/results/{stored['id']}")
+    box = page.locator("#caveats")
+    expect(box.get_by_role("heading")).to_have_text("Read with care")
+    expect(box.locator("li[data-code=unobserved_segments]")).to_contain_text("No sensor on the pelvis, right thigh")
+    browser.shot("report-caveats")
+    pdf = page.request.get(f"{site.url}/api/v1/results/{stored['id']}/report.pdf").body()  # the page's cookies
+    body = _pdf_text(pdf)
+    assert "Read with care" in body and "No sensor on the pelvis" in body
+
+
 def _upload_raw_recording(browser, site, code: str) -> None:
     """A raw recording without a time column: its sampling rate is asked for under its own field."""
     page = browser.page
@@ -259,6 +283,7 @@ def test_report_shows_the_analysis_and_downloads_it(browser, site, stored_result
         expect(img).to_be_visible()
         page.wait_for_function("el => el.complete && el.naturalWidth > 100", arg=img.element_handle())
     expect(page.locator("#muscle-table tbody tr")).to_have_count(16)
+    expect(page.locator("#caveats")).to_have_count(0)  # seven sensors, a plausible gait: nothing to add
     browser.shot("report", tablet=True)
 
     with page.expect_download() as dl:

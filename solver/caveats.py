@@ -1,0 +1,65 @@
+"""What a report must say about how far to trust it, beside the numbers themselves.
+
+A solve that converged still estimates some quantities from the model and the effort criterion
+alone: a joint angle whose two segments do not both carry a sensor is not measured, only inferred
+(with the two foot IMUs alone the hips and the trunk are free to move in ways the signals cannot
+see). And an estimate far outside what healthy gait shows, a walking GRF peak of 2.4 BW say, is
+more likely a poor local optimum or a sensor problem than the patient's gait. Each caveat is
+{code, message}; the list is empty when there is nothing to add.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from solver.target import SEGMENTS, TrackingTarget
+
+# the two segments each joint angle lies between (the model's trunk is the sensor's "pelvis")
+JOINT_SEGMENTS = {
+    "hip_r": ("pelvis", "femur_r"), "knee_r": ("femur_r", "tibia_r"), "ankle_r": ("tibia_r", "foot_r"),
+    "hip_l": ("pelvis", "femur_l"), "knee_l": ("femur_l", "tibia_l"), "ankle_l": ("tibia_l", "foot_l"),
+}
+# how a report names them to a clinician
+SEGMENT_NAMES = {"pelvis": "pelvis", "femur_r": "right thigh", "tibia_r": "right shank", "foot_r": "right foot",
+                 "femur_l": "left thigh", "tibia_l": "left shank", "foot_l": "left foot"}
+JOINT_NAMES = {"hip_r": "right hip", "knee_r": "right knee", "ankle_r": "right ankle",
+               "hip_l": "left hip", "knee_l": "left knee", "ankle_l": "left ankle"}
+# Peak vertical GRF above which an estimate is implausible for healthy gait. Walking peaks stay near
+# 1.0–1.5 BW up to fast walking and running near 2–3 BW over 3–6 m/s (Keller et al. 1996, Clin
+# Biomech 11:253); the limits leave room above both.
+MAX_PEAK_VERTICAL_GRF_BW = {"walking": 1.6, "running": 3.5}
+# Speeds outside which a cycle is unlikely to be the movement named
+SPEED_RANGE_M_S = {"walking": (0.2, 2.5), "running": (1.5, 10.0)}
+
+
+def unobserved_joints(target: TrackingTarget) -> list[str]:
+    """Joint angles whose two adjacent segments do not both carry a tracked sensor."""
+    observed = {s.segment for s in target.signals}
+    return [joint for joint, segments in JOINT_SEGMENTS.items() if not set(segments) <= observed]
+
+
+def caveats(target: TrackingTarget, series: dict, speed_m_s: float) -> list[dict[str, str]]:
+    out = []
+    missing = [s for s in SEGMENTS if s not in {sig.segment for sig in target.signals}]
+    joints = unobserved_joints(target)
+    if missing:
+        segments, angles = ", ".join(SEGMENT_NAMES[s] for s in missing), ", ".join(JOINT_NAMES[j] for j in joints)
+        out.append({"code": "unobserved_segments", "message": (
+            f"No sensor on the {segments}: the {angles} angle{'s are' if len(joints) > 1 else ' is'} not measured "
+            "on both sides of the joint but inferred from the model and the effort criterion, and so are the "
+            "moments and forces that depend on them.")})
+    limit = MAX_PEAK_VERTICAL_GRF_BW[target.movement]
+    for side in ("r", "l"):
+        peak = float(np.max(series[f"grf_y_{side}"]["values"]))
+        if peak > limit:
+            out.append({"code": f"implausible_grf_{side}", "message": (
+                f"The {'right' if side == 'r' else 'left'} vertical GRF peaks at {peak:.2f} BW, above the "
+                f"{limit:g} BW that healthy {target.movement} stays below: likely a poor local optimum or a sensor "
+                "problem (placement, axes, calibration), not the subject's gait. Try more starts or check the "
+                "sensors.")})
+    low, high = SPEED_RANGE_M_S[target.movement]
+    if not low <= speed_m_s <= high:
+        out.append({"code": "implausible_speed", "message": (
+            f"The estimated speed, {speed_m_s:.2f} m/s, is outside {low:g}–{high:g} m/s, unusual for "
+            f"{target.movement}: check that the trial's movement and cycle duration are right.")})
+    return out
