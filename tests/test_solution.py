@@ -40,7 +40,9 @@ def test_round_trip_is_lossless(tmp_path):
     sol = Solution.from_dict(RESULT)
     path = sol.save(tmp_path / "result.json")
     again = json.loads(path.read_text())
-    assert again == json.loads(json.dumps(RESULT))
+    # the fixture predates `caveats`: loading it gives none, and saving writes that down
+    assert again == {**json.loads(json.dumps(RESULT)), "caveats": RESULT.get("caveats", [])}
+    assert json.loads(Solution.from_dict(again).save(tmp_path / "again.json").read_text()) == again
     with pytest.raises(ValueError, match="imugait.result/1"):
         Solution.from_dict({**RESULT, "schema": "other"})
 
