@@ -54,9 +54,9 @@ def caveats(target: TrackingTarget, series: dict, speed_m_s: float) -> list[dict
         if peak > limit:
             out.append({"code": f"implausible_grf_{side}", "message": (
                 f"The {'right' if side == 'r' else 'left'} vertical GRF peaks at {peak:.2f} BW, above the "
-                f"{limit:g} BW that healthy {target.movement} stays below: likely a poor local optimum or a sensor "
-                "problem (placement, axes, calibration), not the subject's gait. Try more starts or check the "
-                "sensors.")})
+                f"{limit:g} BW that healthy {target.movement} stays below: more likely the input (sensor placement, "
+                "axes or calibration, or too few sensors to pin the gait down) or a poor local optimum than the "
+                "subject's gait. Check the sensors, or compare more starts.")})
     low, high = SPEED_RANGE_M_S[target.movement]
     if not low <= speed_m_s <= high:
         out.append({"code": "implausible_speed", "message": (
