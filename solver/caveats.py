@@ -3,8 +3,9 @@
 A solve that converged still estimates some quantities from the model and the effort criterion
 alone: a joint angle whose two segments do not both carry a sensor is not measured, only inferred
 (with the two foot IMUs alone the hips and the trunk are free to move in ways the signals cannot
-see). And an estimate far outside what healthy gait shows, a walking GRF peak of 2.4 BW say, is
-more likely a poor local optimum or a sensor problem than the patient's gait. Each caveat is
+see). And an estimate far outside what healthy gait shows, a walking GRF peak of 2.4 BW say, more
+likely comes from the input (placement, axes, too few sensors) or a poor local optimum than from the
+patient's gait. Each caveat is
 {code, message}; the list is empty when there is nothing to add.
 """
 

@@ -71,7 +71,9 @@ def test_a_raw_recording_is_read_with_the_same_flags_as_validate(tmp_path):
     r = imugait("solve", raw, "--out", str(tmp_path), "--height-m", "1.75", "--mass-kg", "70", "--movement", "walking",
                 "--sampling-rate-hz", "204.8", "--subject-code", "GM01", "--nodes", "20", "--max-iter", "0")
     assert r.returncode == 1, r.stderr  # evaluated at the guess, not solved
+    assert "Traceback" not in r.stderr and "NOT converged" in r.stdout
     assert "GM01, walking" in r.stderr
+    assert "read with care: No sensor on the pelvis, right thigh" in r.stdout  # two foot IMUs only
     result = json.loads((tmp_path / "result.json").read_text())
     assert result["movement"] == "walking" and result["subject"]["code"] == "GM01"
     assert {s["segment"] for s in result["signals"]} == {"foot_r", "foot_l"}

@@ -78,8 +78,8 @@ def run_solve(args) -> int:
           f"stride {solution.speed_m_s * solution.duration_s:.3f} m")
     for name, v in solution.validation.items():
         print(f"  {name:<16} rho {v['rho']:6.3f}  RMSD {v['rmsd']:6.2f} {v['unit']}")
-    for c in solution.caveats:
-        print(f"read with care: {c['message']}")
+    for caveat in solution.caveats:
+        print(f"read with care: {caveat['message']}")
     print(f"wrote {out / 'result.json'} and {len(figures)} figures (PNG, SVG) in {out}")
     return 0 if c.success else 1
 
