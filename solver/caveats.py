@@ -3,9 +3,10 @@
 A solve that converged still estimates some quantities from the model and the effort criterion
 alone: a joint angle whose two segments do not both carry a sensor is not measured, only inferred
 (with the two foot IMUs alone the hips and the trunk are free to move in ways the signals cannot
-see). And an estimate far outside what healthy gait shows, a walking GRF peak of 2.4 BW say, more
-likely comes from the input (placement, axes, too few sensors) or a poor local optimum than from the
-patient's gait. Each caveat is
+see). An estimate far outside what healthy gait shows, a walking GRF peak of 2.4 BW say, more likely
+comes from the input (placement, axes, too few sensors) or a poor local optimum than from the
+patient's gait. And a solved ground contact that lasts longer or shorter than the trial's own
+heel-strike and toe-off events say does not follow the sensors' timing. Each caveat is
 {code, message}; the list is empty when there is nothing to add.
 """
 
@@ -31,6 +32,10 @@ JOINT_NAMES = {"hip_r": "right hip", "knee_r": "right knee", "ankle_r": "right a
 MAX_PEAK_VERTICAL_GRF_BW = {"walking": 1.6, "running": 3.5}
 # Speeds outside which a cycle is unlikely to be the movement named
 SPEED_RANGE_M_S = {"walking": (0.2, 2.5), "running": (1.5, 10.0)}
+# How far (in % of the cycle) the solved stance may differ from the stance between the trial's own
+# heel-strike and toe-off events. Gyroscope events are good to a few per cent of a cycle, and the
+# solved stance (vertical GRF above 0.05 BW) starts a little late and ends a little early.
+STANCE_TOLERANCE_PCT = 5.0
 
 
 def unobserved_joints(target: TrackingTarget) -> list[str]:
@@ -39,7 +44,13 @@ def unobserved_joints(target: TrackingTarget) -> list[str]:
     return [joint for joint, segments in JOINT_SEGMENTS.items() if not set(segments) <= observed]
 
 
-def caveats(target: TrackingTarget, series: dict, speed_m_s: float) -> list[dict[str, str]]:
+def event_stance_pct(events: dict[str, float], side: str) -> float | None:
+    """Stance from the trial's heel strike to toe off of that side (R or L), % of the cycle, if both are known."""
+    hs, to = events.get(f"{side}_HS"), events.get(f"{side}_TO")
+    return None if hs is None or to is None else float((to - hs) % 1.0 * 100)
+
+
+def caveats(target: TrackingTarget, series: dict, speed_m_s: float, phases: dict | None = None) -> list[dict[str, str]]:
     out = []
     missing = [s for s in SEGMENTS if s not in {sig.segment for sig in target.signals}]
     joints = unobserved_joints(target)
@@ -58,6 +69,14 @@ def caveats(target: TrackingTarget, series: dict, speed_m_s: float) -> list[dict
                 f"{limit:g} BW that healthy {target.movement} stays below: more likely the input (sensor placement, "
                 "axes or calibration, or too few sensors to pin the gait down) or a poor local optimum than the "
                 "subject's gait. Check the sensors, or compare more starts.")})
+    for side, key in (("right", "R"), ("left", "L")):
+        measured = event_stance_pct(target.events, key)
+        solved = ((phases or {}).get(side) or {}).get("stance_pct")
+        if measured is not None and solved is not None and abs(solved - measured) > STANCE_TOLERANCE_PCT:
+            out.append({"code": f"stance_{side}", "message": (
+                f"The solved {side} stance lasts {solved:.0f} % of the cycle, the trial's own gait events "
+                f"{measured:.0f} %: the estimated ground contact, and so the GRF and the joint moments, do not "
+                "follow the sensors' timing.")})
     low, high = SPEED_RANGE_M_S[target.movement]
     if not low <= speed_m_s <= high:
         out.append({"code": "implausible_speed", "message": (

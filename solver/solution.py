@@ -240,13 +240,14 @@ def make_solution(model: Gait2dc, target: TrackingTarget, traj: Trajectory, conv
     N = traj.nodes
     vertical = np.stack([series["grf_y_r"]["values"], series["grf_y_l"]["values"]], axis=1)
     reference = reference_on_nodes(target, N) if target.reference else {}
+    phases = gait_phases(vertical)
     return Solution(
         trajectory=traj, convergence=convergence, config=config, subject=target.subject.model_dump(),
-        movement=target.movement, series=series, phases=gait_phases(vertical), reference=reference,
+        movement=target.movement, series=series, phases=phases, reference=reference,
         validation=validate_against_reference(series, reference, model) if reference else {},
         signals=[{"label": s.label, "type": s.type, "segment": s.segment, "unit": s.unit} for s in target.signals],
         measured_speed_m_s=target.speed_m_s, source=target.source,
-        caveats=caveats(target, series, traj.speed_m_s))
+        caveats=caveats(target, series, traj.speed_m_s, phases))
 
 
 __all__ = ["Solution", "Convergence", "make_solution", "compute_series", "SCHEMA", "NQ"]

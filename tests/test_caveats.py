@@ -5,8 +5,8 @@ from importlib.resources import files
 import numpy as np
 import pytest
 
-from datafiles import load_json
-from solver.caveats import caveats, unobserved_joints
+from datafiles import DATA, load_json
+from solver.caveats import caveats, event_stance_pct, unobserved_joints
 from solver.solution import Solution
 from solver.trials import read_trial
 
@@ -64,3 +64,23 @@ def test_caveats_are_saved_and_loaded_with_the_result(tmp_path, solved):
     sol.caveats = [{"code": "unobserved_segments", "message": "No sensor on pelvis"}]
     back = Solution.load(sol.save(tmp_path / "result.json"))
     assert back.caveats == sol.caveats
+
+
+def test_a_solved_stance_is_checked_against_the_trials_own_gait_events(p01, solved):
+    # gaitmap's raw walk: heel strikes and toe offs detected from the foot gyroscopes, stance 67 %
+    raw, _ = read_trial(DATA / "gaitmap_imu_sample.csv", height_m=1.75, mass_kg=70.0, movement="walking",
+                        sampling_rate_hz=204.8)
+    assert event_stance_pct(raw.events, "R") == pytest.approx(66.9, abs=0.1)
+    assert event_stance_pct(raw.events, "L") == pytest.approx(67.0, abs=0.1)
+
+    def stance(right, left):
+        return {"right": {"stance_pct": right}, "left": {"stance_pct": left}}
+
+    # the default's solve of this trial (benchmarks/README.md): 60 % and 57 %
+    found = caveats(raw, solved["series"], 1.47, stance(60.0, 57.0))
+    assert [c["code"] for c in found if c["code"].startswith("stance")] == ["stance_right", "stance_left"]
+    assert "lasts 57 % of the cycle, the trial's own gait events 67 %" in found[-1]["message"]
+    assert not any(c["code"].startswith("stance") for c in caveats(raw, solved["series"], 1.47, stance(63.0, 65.0)))
+    # P01's .mat has heel strikes only: nothing to compare
+    assert event_stance_pct(p01.events, "R") is None
+    assert caveats(p01, solved["series"], solved["speed_m_s"], solved["phases"]) == []
