@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import pathlib
-import sys
 
 from .trial_args import add_trial_arguments, print_trial_errors, read_trial_from_args
 
@@ -30,9 +29,6 @@ def run(args) -> int:
             print(json.dumps({"ok": False, "errors": exc.errors}, indent=2))
         else:
             print_trial_errors(args.file.name, exc.errors)
-        return 1
-    except OSError as exc:
-        print(f"imugait validate: {exc}", file=sys.stderr)
         return 1
     if args.json:
         print(json.dumps({"ok": True, "summary": summary}, indent=2))
