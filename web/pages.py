@@ -102,14 +102,22 @@ def _login_page(request: Request, next_url: str | None, error: str | None, statu
     return response
 
 
-# Guessing passwords: a few tries a minute per client address and account, in each API process.
+# Guessing passwords: a few refused tries a minute per client address and account, in each API
+# process. Only refusals count, so a user who logs in and out often is never locked out.
 _LOGIN_LIMIT = parse_limit("10/minute")
 _login_limiter = MovingWindowRateLimiter(MemoryStorage())
 
 
+def _login_key(request: Request, email: str) -> tuple[str, str, str]:
+    return "web-login", request.client.host if request.client else "unknown", email
+
+
 def _login_allowed(request: Request, email: str) -> bool:
-    client = request.client.host if request.client else "unknown"
-    return _login_limiter.hit(_LOGIN_LIMIT, "web-login", client, email)
+    return _login_limiter.test(_LOGIN_LIMIT, *_login_key(request, email))
+
+
+def _login_refused(request: Request, email: str) -> None:
+    _login_limiter.hit(_LOGIN_LIMIT, *_login_key(request, email))
 
 
 @router.post("/login")
@@ -124,6 +132,7 @@ async def login(request: Request, session: SessionDep) -> Response:
     user = session.scalars(select(User).where(User.email == email)).first()
     ok = verify_password(user.password_hash if user else None, password)
     if user is None or not ok or not user.is_active:
+        _login_refused(request, email)
         return _login_page(request, next_url, "Wrong e-mail or password.", 401, email)
     response = RedirectResponse(_safe_next(next_url), status_code=303)
     web_session.start(response, request, user)

@@ -81,6 +81,30 @@ def test_login_refused_then_accepted_and_logout(browser, site):
     assert r.status == 303 and r.headers["location"] == "/login?next=/trials"
 
 
+def test_repeated_wrong_passwords_are_slowed_but_logins_are_not(browser, site):
+    page = browser.page
+    # Logging in and out more often than the limit never locks a user out: only refusals count.
+    email = site.user("frequent", "lab-a")
+    for _ in range(12):
+        browser.login(email)
+        expect(page).to_have_url(re.compile(r"/trials$"))
+        page.get_by_role("button", name="Log out").click()
+        expect(page).to_have_url(re.compile(r"/login$"))
+    # Ten wrong passwords a minute are answered; the next try, even with the right one, waits.
+    guessed = site.user("guessed", "lab-a")
+    browser.console.expect(401)
+    for _ in range(10):
+        browser.login(guessed, "wrong password")
+        expect(page.get_by_role("alert")).to_have_text("Wrong e-mail or password.")
+    browser.console.expect(429)
+    browser.login(guessed)
+    expect(page.get_by_role("alert")).to_have_text("Too many attempts. Wait a minute and try again.")
+    expect(page).to_have_url(re.compile(r"/login$"))
+    # Another account from the same address is not held up by it.
+    browser.login(email)
+    expect(page).to_have_url(re.compile(r"/trials$"))
+
+
 def test_keyboard_alone_logs_in_and_moves_around(browser, site):
     page = browser.page
     browser.goto("/login")
